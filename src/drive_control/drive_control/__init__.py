@@ -1,0 +1,1 @@
+"""Drive controllers: cascaded PI, PID speed loop, vector control."""

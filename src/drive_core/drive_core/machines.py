@@ -1,0 +1,257 @@
+"""Machine descriptions: typed, validated parameter sets loaded from one YAML format.
+
+The file format is the contract's CSV sidecar (``shared/design/rig-contract.md``,
+"CSV recordings"): ``machine``, ``parameters``, and optional ``rated``, ``converter``,
+``sensors`` and ``load`` sections, SI units throughout. The rig's own machine files
+(``drive_core/machines/*.yaml``) use the same keys and may carry more. The same
+:class:`MachineSpec` is given to the plant (the truth), the controller and the
+estimators (their nominal model), so a detuned estimator is one changed field.
+
+Every value is checked on load: an unknown key, a missing key, a non-numeric,
+non-finite or non-physical value (negative resistance, zero inertia) raises
+:class:`~drive_core.errors.ParameterError` naming the key and the rule.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, Mapping
+
+from .errors import ParameterError
+
+MACHINE_DIR = Path(__file__).parent / "machines"
+
+
+def _param(unit: str, rule: str, doc: str, default: Any = dataclasses.MISSING):
+    """A dataclass field carrying its unit, validity rule (``>0``, ``>=0``, ``any``) and doc."""
+    meta = {"unit": unit, "rule": rule, "doc": doc}
+    if default is dataclasses.MISSING:
+        return field(metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+class _Validated:
+    """Mixin: construction from a mapping with checks that name the offending key."""
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any] | None, section: str):
+        data = dict(data or {})
+        known = {f.name: f for f in fields(cls)}
+        unknown = sorted(set(data) - set(known))
+        if unknown:
+            raise ParameterError(
+                f"{section}: unknown parameter(s) {', '.join(unknown)}; "
+                f"known: {', '.join(known)}")
+        values = {}
+        for name, f in known.items():
+            if name not in data:
+                if f.default is dataclasses.MISSING:
+                    raise ParameterError(
+                        f"{section}.{name}: missing ({f.metadata.get('doc', '')}, "
+                        f"{f.metadata.get('unit', '')})")
+                continue
+            values[name] = _check(f, data[name], f"{section}.{name}")
+        obj = cls(**values)
+        obj._check_relations(section)
+        return obj
+
+    def _check_relations(self, section: str) -> None:
+        """Cross-field rules; subclasses override."""
+
+    def to_mapping(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in fields(self)
+                if getattr(self, f.name) is not None}
+
+    def replace(self, **changes):
+        """A copy with ``changes`` applied and validated again."""
+        data = self.to_mapping()
+        data.update(changes)
+        return type(self).from_mapping(data, type(self).__name__)
+
+
+def _check(f: dataclasses.Field, value: Any, where: str):
+    rule = f.metadata.get("rule", "any")
+    unit = f.metadata.get("unit", "")
+    if rule == "int>0":
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or int(value) != value:
+            raise ParameterError(f"{where}: must be a positive integer, got {value!r}")
+        if value <= 0:
+            raise ParameterError(f"{where}: must be a positive integer, got {value!r}")
+        return int(value)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(f"{where}: must be a number [{unit}], got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ParameterError(f"{where}: must be finite [{unit}], got {value!r}")
+    if rule == ">0" and not value > 0:
+        raise ParameterError(f"{where}: must be > 0 [{unit}] (non-physical value {value!r})")
+    if rule == ">=0" and not value >= 0:
+        raise ParameterError(f"{where}: must be >= 0 [{unit}] (non-physical value {value!r})")
+    return value
+
+
+@dataclass(frozen=True)
+class DCMachineParams(_Validated):
+    """Separately/permanently excited DC machine (seed 002, eqs. (1)-(2)).
+
+    ``v_a = R i_a + L di_a/dt + Ke omega_m``;
+    ``J domega_m/dt = Kt i_a - B omega_m - T_friction - T_load``.
+    """
+
+    R: float = _param("ohm", ">0", "armature resistance")
+    L: float = _param("H", ">0", "armature inductance")
+    Ke: float = _param("V s/rad", ">0", "back-EMF constant")
+    Kt: float = _param("N m/A", ">0", "torque constant")
+    J: float = _param("kg m^2", ">0", "rotor inertia (motor + coupling + load machine)")
+    B: float = _param("N m s/rad", ">=0", "viscous friction coefficient")
+    T_coulomb: float = _param("N m", ">=0", "Coulomb (sliding) friction torque", 0.0)
+    T_static: float = _param("N m", ">=0", "static (breakaway) friction torque, >= T_coulomb", 0.0)
+
+    def _check_relations(self, section: str) -> None:
+        if self.T_static and self.T_static < self.T_coulomb:
+            raise ParameterError(
+                f"{section}.T_static: breakaway torque {self.T_static} N m must be >= "
+                f"T_coulomb {self.T_coulomb} N m (or 0 to mean equal)")
+
+    @property
+    def T_breakaway(self) -> float:
+        """Breakaway torque [N m]: ``T_static`` if given, else ``T_coulomb``."""
+        return max(self.T_static, self.T_coulomb)
+
+
+@dataclass(frozen=True)
+class RatedValues(_Validated):
+    """Nameplate values; the protection uses ``I`` and ``omega``."""
+
+    T: float | None = _param("N m", ">0", "rated torque", None)
+    I: float | None = _param("A", ">0", "rated current (DC: armature current)", None)
+    V: float | None = _param("V", ">0", "rated voltage", None)
+    omega: float | None = _param("rad/s", ">0", "rated (or no-load) speed", None)
+
+
+@dataclass(frozen=True)
+class ConverterParams(_Validated):
+    """Voltage-source converter on a DC link (average model over a PWM period)."""
+
+    V_dc: float = _param("V", ">0", "DC-link voltage; output limited to +-V_dc (H-bridge)", 400.0)
+    f_pwm: float = _param("Hz", ">0", "switching frequency", 10000.0)
+    dead_time: float = _param("s", ">=0", "inverter dead time", 0.0)
+    V_device: float = _param("V", ">=0", "device forward voltage drop", 0.0)
+
+
+@dataclass(frozen=True)
+class SensorParams(_Validated):
+    """Current ADC and incremental encoder models."""
+
+    encoder_cpr: int = _param("counts/rev", "int>0", "encoder counts per revolution (after quadrature)", 4096)
+    adc_bits: int = _param("bit", "int>0", "current ADC resolution", 12)
+    adc_range: float = _param("A", ">0", "current ADC full scale (+-adc_range)", 20.0)
+    current_noise: float = _param("A", ">=0", "current sensor noise, standard deviation", 0.01)
+    current_offset: float = _param("A", "any", "current sensor offset", 0.0)
+    current_gain: float = _param("-", ">0", "current sensor gain (1 = exact)", 1.0)
+    speed_window: float = _param("s", ">0", "encoder speed estimate: position difference over this window", 1.0e-3)
+
+
+@dataclass(frozen=True)
+class LoadParams(_Validated):
+    """Torque-controlled load machine (dynamo) coupled to the shaft."""
+
+    tau: float = _param("s", ">0", "load machine torque-loop time constant", 1.0e-3)
+    T_max: float = _param("N m", ">0", "load machine torque limit", 10.0)
+
+
+MACHINE_TYPES: dict[str, type] = {"dc": DCMachineParams}
+
+
+@dataclass(frozen=True)
+class MachineSpec:
+    """A complete machine description: type, parameters and its surroundings."""
+
+    machine: str
+    parameters: Any
+    rated: RatedValues
+    converter: ConverterParams
+    sensors: SensorParams
+    load: LoadParams
+    name: str = ""
+    description: str = ""
+
+    def to_mapping(self) -> dict[str, Any]:
+        """The YAML-ready mapping, keys as in the contract sidecar."""
+        out = {"machine": self.machine, "parameters": self.parameters.to_mapping()}
+        if self.name:
+            out["name"] = self.name
+        if self.description:
+            out["description"] = self.description
+        for key in ("rated", "converter", "sensors", "load"):
+            out[key] = getattr(self, key).to_mapping()
+        return out
+
+    def replace_parameters(self, **changes) -> "MachineSpec":
+        return dataclasses.replace(self, parameters=self.parameters.replace(**changes))
+
+
+_SPEC_KEYS = {"machine", "parameters", "rated", "converter", "sensors", "load", "name", "description"}
+
+
+def machine_from_mapping(data: Mapping[str, Any], source: str = "<mapping>") -> MachineSpec:
+    """Validate a machine mapping (the contract's sidecar keys) into a :class:`MachineSpec`."""
+    if not isinstance(data, Mapping):
+        raise ParameterError(f"{source}: a machine file must be a mapping, got {type(data).__name__}")
+    unknown = sorted(set(data) - _SPEC_KEYS)
+    if unknown:
+        raise ParameterError(f"{source}: unknown section(s) {', '.join(unknown)}; "
+                             f"known: {', '.join(sorted(_SPEC_KEYS))}")
+    kind = data.get("machine")
+    if kind not in MACHINE_TYPES:
+        raise ParameterError(f"{source}: machine must be one of {', '.join(MACHINE_TYPES)}, got {kind!r}")
+    params = MACHINE_TYPES[kind].from_mapping(data.get("parameters"), f"{source}: parameters")
+    return MachineSpec(
+        machine=kind,
+        parameters=params,
+        rated=RatedValues.from_mapping(data.get("rated"), f"{source}: rated"),
+        converter=ConverterParams.from_mapping(data.get("converter"), f"{source}: converter"),
+        sensors=SensorParams.from_mapping(data.get("sensors"), f"{source}: sensors"),
+        load=LoadParams.from_mapping(data.get("load"), f"{source}: load"),
+        name=str(data.get("name", "")),
+        description=str(data.get("description", "")),
+    )
+
+
+def builtin_machines() -> list[str]:
+    """Names of the machine files shipped with the rig."""
+    return sorted(p.stem for p in MACHINE_DIR.glob("*.yaml"))
+
+
+def load_machine(name_or_path: str | Path) -> MachineSpec:
+    """Load a machine by built-in name (see :func:`builtin_machines`) or YAML path."""
+    import yaml
+
+    path = Path(name_or_path)
+    if not path.suffix:
+        candidate = MACHINE_DIR / f"{name_or_path}.yaml"
+        if not candidate.exists():
+            raise ParameterError(
+                f"unknown machine {str(name_or_path)!r}; built-in: {', '.join(builtin_machines())} "
+                f"(or give a path to a .yaml file)")
+        path = candidate
+    if not path.exists():
+        raise ParameterError(f"machine file {path} does not exist")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ParameterError(f"{path}: not valid YAML ({exc})") from None
+    spec = machine_from_mapping(data, str(path))
+    if not spec.name:
+        spec = dataclasses.replace(spec, name=path.stem)
+    return spec
+
+
+def dump_machine(spec: MachineSpec) -> str:
+    """YAML text of ``spec`` (loadable by :func:`load_machine`)."""
+    import yaml
+
+    return yaml.safe_dump(spec.to_mapping(), sort_keys=False)

@@ -1,0 +1,92 @@
+"""Topic names and message types: the one source of truth for every node and bag tool.
+
+Names and types of the contract topics follow ``shared/design/rig-contract.md``; the
+others are the project's own (documented in ``docs/architecture.md``). Types are
+given as ``pkg/msg/Type`` strings so that this module needs neither rclpy nor rosbags;
+:func:`ros_type` imports the rclpy class where a node needs it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+DEFAULT_NAMESPACE = "/rig"
+
+
+@dataclass(frozen=True)
+class Topic:
+    """One topic: its name relative to the rig namespace and its message type."""
+
+    key: str
+    relative_name: str
+    msg_type: str
+    meaning: str
+    absolute: bool = False  # /clock and /diagnostics do not live under the namespace
+
+    def name(self, namespace: str = DEFAULT_NAMESPACE) -> str:
+        """Fully qualified topic name under ``namespace``."""
+        if self.absolute:
+            return "/" + self.relative_name
+        ns = namespace.rstrip("/")
+        return f"{ns}/{self.relative_name}"
+
+
+_TOPICS = [
+    # -- contract topics ---------------------------------------------------------------
+    Topic("clock", "clock", "rosgraph_msgs/msg/Clock", "simulation time", absolute=True),
+    Topic("phase_currents", "plant/phase_currents", "geometry_msgs/msg/Vector3Stamped",
+          "measured phase currents ia, ib, ic [A] (DC: x = armature current)"),
+    Topic("phase_voltages", "plant/phase_voltages", "geometry_msgs/msg/Vector3Stamped",
+          "applied phase-to-neutral voltages [V] (DC: x = armature voltage), period average"),
+    Topic("voltage_command", "control/voltage_command", "geometry_msgs/msg/Vector3Stamped",
+          "voltage references sent to the inverter [V] (DC: x)"),
+    Topic("shaft", "plant/shaft", "sensor_msgs/msg/JointState",
+          "measured mechanical angle [rad] unwrapped, speed [rad/s], shaft torque [N m]"),
+    Topic("load_torque_command", "load/torque_command", "geometry_msgs/msg/WrenchStamped",
+          "torque the load machine is commanded to apply [N m] (wrench.torque.z)"),
+    Topic("temperature_stator", "plant/temperature/stator", "sensor_msgs/msg/Temperature",
+          "measured stator winding temperature [degC]"),
+    Topic("temperature_rotor", "plant/temperature/rotor", "sensor_msgs/msg/Temperature",
+          "measured rotor winding temperature [degC]"),
+    Topic("speed_reference", "control/speed_reference", "sensor_msgs/msg/JointState",
+          "speed reference [rad/s] (velocity[0])"),
+    # -- project topics ----------------------------------------------------------------
+    Topic("current_reference", "control/current_reference", "geometry_msgs/msg/Vector3Stamped",
+          "controller current reference [A] (DC: x = armature current reference)"),
+    Topic("load_torque_estimate", "estimators/load_torque", "geometry_msgs/msg/WrenchStamped",
+          "estimated load torque [N m] (wrench.torque.z); wrench.force.z = estimated speed [rad/s]"),
+    Topic("protection_limits", "protection/limits", "geometry_msgs/msg/Vector3Stamped",
+          "x = current limit [A], y = torque enable (1 run, 0 safe state), z = energy meter / threshold [-]"),
+    Topic("protection_status", "protection/status", "diagnostic_msgs/msg/DiagnosticArray",
+          "supervisor state in words: OK / WARN (meter rising) / ERROR (tripped, watchdog, NaN)"),
+    Topic("description", "experiment/description", "std_msgs/msg/String",
+          "YAML description of the experiment: machine, parameters, gains, seed, version"),
+    Topic("diagnostics", "diagnostics", "diagnostic_msgs/msg/DiagnosticArray",
+          "per-node health and published-message counts", absolute=True),
+]
+
+TOPICS: dict[str, Topic] = {t.key: t for t in _TOPICS}
+
+
+def topic(key: str) -> Topic:
+    """Look up a topic by key, with an error naming the known keys."""
+    try:
+        return TOPICS[key]
+    except KeyError:
+        raise KeyError(f"unknown topic key {key!r}; known: {', '.join(TOPICS)}") from None
+
+
+def topic_name(key: str, namespace: str = DEFAULT_NAMESPACE) -> str:
+    """Fully qualified name of the topic ``key`` under ``namespace``."""
+    return topic(key).name(namespace)
+
+
+def ros_type(msg_type: str):
+    """Import the rclpy message class for ``pkg/msg/Type`` (only nodes call this)."""
+    import importlib
+
+    pkg, _, name = msg_type.split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+
+
+SHAFT_JOINT_NAME = "motor_shaft"

@@ -1,0 +1,25 @@
+from setuptools import find_packages, setup
+
+package_name = "drive_core"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    package_data={"drive_core": ["machines/*.yaml"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="Drive rig developers",
+    maintainer_email="rig@example.org",
+    description="Pure shared definitions: machine parameters, topics, errors",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+
+        ],
+    },
+)

@@ -1,0 +1,1 @@
+"""Parameter and state estimators: load-torque observer and more."""

@@ -1,0 +1,1 @@
+"""Simulated drive plant: machines, converter, sensors, load machine."""

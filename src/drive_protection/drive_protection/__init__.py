@@ -1,0 +1,1 @@
+"""Protection supervisor: energy-meter overcurrent, overspeed, watchdog."""

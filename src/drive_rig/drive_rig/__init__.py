@@ -1,0 +1,1 @@
+"""Experiments, recording, replay, benchmarks and the rig command line."""
