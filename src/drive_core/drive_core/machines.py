@@ -255,3 +255,37 @@ def dump_machine(spec: MachineSpec) -> str:
     import yaml
 
     return yaml.safe_dump(spec.to_mapping(), sort_keys=False)
+
+
+def load_machine_with_overrides(name_or_path: str | Path, overrides: str | Mapping | None = None) -> MachineSpec:
+    """Load a machine and overlay ``overrides`` (mapping or JSON/YAML text of sections).
+
+    ``{"parameters": {"J": 1.5e-4}, "sensors": {"current_noise": 0.0}}`` changes two values
+    and validates the result like a file (a detuned nominal model or a modified truth).
+    """
+    import yaml
+
+    spec = load_machine(name_or_path)
+    if overrides is None or (isinstance(overrides, str) and not overrides.strip()):
+        return spec
+    if isinstance(overrides, str):
+        try:
+            overrides = yaml.safe_load(overrides)
+        except yaml.YAMLError as exc:
+            raise ParameterError(f"machine overrides: not valid JSON/YAML ({exc})") from None
+    if not isinstance(overrides, Mapping):
+        raise ParameterError(f"machine overrides: must be a mapping of sections, got {overrides!r}")
+    data = spec.to_mapping()
+    for section, values in overrides.items():
+        if section in ("name", "description", "machine"):
+            data[section] = values
+            continue
+        if section not in _SPEC_KEYS:
+            raise ParameterError(f"machine overrides: unknown section {section!r}; "
+                                 f"known: {', '.join(sorted(_SPEC_KEYS))}")
+        if not isinstance(values, Mapping):
+            raise ParameterError(f"machine overrides.{section}: must be a mapping")
+        merged = dict(data.get(section) or {})
+        merged.update(values)
+        data[section] = merged
+    return machine_from_mapping(data, f"{spec.name} with overrides")

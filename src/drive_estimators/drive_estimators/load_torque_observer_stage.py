@@ -1,0 +1,33 @@
+"""Lockstep stage of the load-torque observer: measured current and speed -> T_L estimate."""
+
+from __future__ import annotations
+
+import math
+
+from drive_core.machines import load_machine_with_overrides
+from drive_core.stage import InputSpec, ParamSpec, Stage
+
+from .load_torque_observer import LoadTorqueObserver
+
+
+class LoadTorqueObserverStage(Stage):
+    """Publishes the estimated load torque (torque.z) and observed speed (force.z)."""
+
+    name = "load_torque_observer"
+    PARAMS = (
+        ParamSpec("machine", "festo_emms_as_70", "nominal machine model (name or YAML path)"),
+        ParamSpec("machine_overrides", "", "JSON/YAML sections overlaid on the nominal model"),
+        ParamSpec("bandwidth", 2 * math.pi * 20.0, "observer bandwidth [rad/s]"),
+    )
+    INPUTS = (InputSpec("phase_currents"), InputSpec("shaft"))
+    OUTPUTS = ("load_torque_estimate",)
+
+    def __init__(self, config=None):
+        super().__init__(config)
+        c = self.config
+        self.spec = load_machine_with_overrides(c["machine"], c["machine_overrides"])
+        self.core = LoadTorqueObserver(self.spec.parameters, self.dt, c["bandwidth"])
+
+    def step(self, k, t_ns, inputs):
+        est = self.core.step(inputs["phase_currents"]["x"], inputs["shaft"]["velocity"])
+        return {"load_torque_estimate": {"torque_z": est.T_L, "force_z": est.omega_m}}

@@ -1,0 +1,69 @@
+"""ROS node ``supervisor``: protection supervisor with a wall-clock watchdog.
+
+The stage does the protection; this node adds what only a process can know: how long
+each watched input has been silent on the wall clock. In lockstep a silent controller
+also silences the plant (which waits for the command), so silence is judged against the
+protocol: once a measurement period has arrived, the controller owes its command for it;
+once that command has come, the plant owes the next measurement. If the one owing falls
+silent for ``watchdog_timeout``, the supervisor publishes the limits of the pending period
+with torque enable = 0 (the plant then blocks its gates: zero torque) and an ERROR status
+naming the silent input.
+"""
+
+import time
+
+from drive_ros.main import stage_main
+from drive_ros.node import ERROR, StageNode
+
+from .supervisor_stage import SupervisorStage
+
+
+class SupervisorNode(StageNode):
+    def __init__(self, stage_cls=SupervisorStage, **kwargs):
+        super().__init__(stage_cls, **kwargs)
+        self.meas_stamp = None      # latest measurement period seen
+        self.meas_wall = None       # when it arrived
+        self.cmd_stamp = None       # latest command period seen
+        self.cmd_wall = None
+        self.create_timer(0.05, self._watchdog_tick)
+
+    def on_input(self, key, t_ns, values):
+        now = time.monotonic()
+        if key == "voltage_command":
+            self.stage.note_command(values)
+            self.cmd_stamp, self.cmd_wall = t_ns, now
+        elif key == "phase_currents":
+            self.meas_stamp, self.meas_wall = t_ns, now
+
+    def _last_seen(self, now):
+        """Wall times at which each watched input was last *not owed* (see module doc)."""
+        if self.meas_stamp is None:
+            return {k: now for k in self.stage.WATCHED}
+        if self.cmd_stamp is None or self.cmd_stamp < self.meas_stamp:
+            return {"voltage_command": self.meas_wall, "phase_currents": now}
+        return {"voltage_command": now, "phase_currents": max(self.cmd_wall, self.meas_wall)}
+
+    def step_stage(self, t_k, inputs):
+        now = time.monotonic()
+        return self.stage.step(self.k, t_k, inputs, last_seen=self._last_seen(now), now=now)
+
+    def _watchdog_tick(self):
+        if not self.ready or self.cmd_stamp is None:
+            return  # armed once the controller has spoken
+        now = time.monotonic()
+        outputs = self.stage.watchdog(self._last_seen(now), now)
+        if outputs:
+            t_ns = self.stage.last_measurement[0]
+            self._publish_outputs(t_ns, outputs)
+            status = outputs.get("protection_status", {}).get("status", [{}])[0]
+            self.health = (ERROR, status.get("message", "watchdog trip"))
+            self.get_logger().error(self.health[1])
+            self.publish_diagnostics()
+
+
+def main(args=None):
+    stage_main(SupervisorStage, SupervisorNode, args)
+
+
+if __name__ == "__main__":
+    main()

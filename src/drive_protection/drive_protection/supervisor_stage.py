@@ -1,0 +1,109 @@
+"""Lockstep stage of the protection supervisor: limits every period, status in words.
+
+Each period it feeds the measured current and speed (and the latest voltage command, for
+the non-finite check) to :class:`drive_protection.supervisor.Supervisor` and publishes the
+limits stamped ``t_k`` (current limit, torque enable, meter level). The status
+(diagnostic_msgs) is published on every change of level or message and every
+``status_period`` of simulated time. The watchdog is driven by the node (wall clock):
+:meth:`watchdog` is called with the last-seen times of the watched inputs.
+"""
+
+from __future__ import annotations
+
+import math
+
+from drive_core.machines import load_machine_with_overrides
+from drive_core.stage import InputSpec, ParamSpec, Stage
+
+from .supervisor import Supervisor, SupervisorConfig
+
+LEVEL_WORDS = {0: "OK", 1: "WARN", 2: "ERROR"}
+
+
+class SupervisorStage(Stage):
+    """Energy-meter overcurrent protection, overspeed trip, NaN trip and watchdog."""
+
+    name = "supervisor"
+    PARAMS = (
+        ParamSpec("machine", "festo_emms_as_70", "machine whose rated values set the limits"),
+        ParamSpec("machine_overrides", "", "JSON/YAML sections overlaid on the machine"),
+        ParamSpec("energy_meter", True, "true: energy-meter protection; false: plain limiter at rated current"),
+        ParamSpec("i_transient", 0.0, "transient current limit before the meter trips [A] (0: 2 x rated)"),
+        ParamSpec("E_threshold", 0.0, "energy-meter threshold [A^2 s] (0: default from rated values)"),
+        ParamSpec("omega_max", 0.0, "overspeed trip level [rad/s] (0: 1.2 x rated speed)"),
+        ParamSpec("watchdog_timeout", 1.0, "silence of a watched input that puts the rig in safe state [s]"),
+        ParamSpec("status_period", 0.1, "simulated seconds between periodic status messages"),
+    )
+    INPUTS = (InputSpec("phase_currents"), InputSpec("shaft"),
+              InputSpec("voltage_command", lag=1, optional=True))
+    OUTPUTS = ("protection_limits", "protection_status")
+    WATCHED = ("voltage_command", "phase_currents")
+
+    def __init__(self, config=None):
+        super().__init__(config)
+        c = self.config
+        self.spec = load_machine_with_overrides(c["machine"], c["machine_overrides"])
+        overrides = {"watchdog_timeout": c["watchdog_timeout"]}
+        if c["i_transient"] > 0:
+            overrides["i_transient"] = c["i_transient"]
+        if c["E_threshold"] > 0:
+            overrides["E_threshold"] = c["E_threshold"]
+        if c["omega_max"] > 0:
+            overrides["omega_max"] = c["omega_max"]
+        if not c["energy_meter"]:
+            overrides["i_transient"] = self.spec.rated.I  # plain limiter: never above rated
+        self.core_config = SupervisorConfig.from_machine(self.spec, **overrides)
+        self.core = Supervisor(self.core_config)
+        self.last_status = None
+        self.next_status_ns = 0
+        self.status_period_ns = int(round(c["status_period"] * 1e9))
+        self.last_measurement = None
+        self.pending_nan: str | None = None
+
+    def note_command(self, values: dict) -> None:
+        """Check a voltage command as it arrives (any time): non-finite trips at the next step."""
+        if not all(math.isfinite(values[a]) for a in ("x", "y", "z")):
+            self.pending_nan = "voltage_command"
+
+    def _outputs(self, t_ns: int, out, force_status: bool = False) -> dict:
+        outputs = {"protection_limits": {"x": out.i_limit, "y": 1.0 if out.enable else 0.0,
+                                         "z": out.meter_fraction}}
+        status = (out.level, out.message)
+        if force_status or status != self.last_status or t_ns >= self.next_status_ns:
+            self.last_status = status
+            self.next_status_ns = t_ns + self.status_period_ns
+            outputs["protection_status"] = {"status": [{
+                "level": out.level, "name": "supervisor", "message": out.message,
+                "hardware_id": self.spec.name,
+                "values": {"state": LEVEL_WORDS.get(out.level, str(out.level)),
+                           "i_limit_A": f"{out.i_limit:.6g}", "enable": str(bool(out.enable)).lower(),
+                           "meter_fraction": f"{out.meter_fraction:.6g}",
+                           "tripped_by": out.tripped_by or ""}}]}
+        return outputs
+
+    def step(self, k, t_ns, inputs, last_seen=None, now=None):
+        i_a = inputs["phase_currents"]["x"]
+        omega_m = inputs["shaft"]["velocity"]
+        cmd = inputs.get("voltage_command")
+        v_cmd = cmd["x"] if cmd is not None else None
+        if self.pending_nan is not None:
+            v_cmd = math.nan
+            self.pending_nan = None
+        t = t_ns * 1e-9
+        seen = last_seen if last_seen is not None else {w: t for w in self.WATCHED}
+        out = self.core.step(t=t, dt=self.dt, i_a=i_a, omega_m=omega_m, v_cmd=v_cmd,
+                             last_seen=seen, now=now if now is not None else t)
+        self.last_measurement = (t_ns, i_a, omega_m)
+        return self._outputs(t_ns, out)
+
+    def watchdog(self, last_seen: dict, now: float) -> dict | None:
+        """Re-evaluate the watchdog without a new period; outputs if the state changed to a trip."""
+        if self.last_measurement is None:
+            return None
+        t_ns, i_a, omega_m = self.last_measurement
+        before = self.core.tripped_by if hasattr(self.core, "tripped_by") else None
+        out = self.core.step(t=t_ns * 1e-9, dt=0.0, i_a=i_a, omega_m=omega_m, v_cmd=None,
+                             last_seen=last_seen, now=now)
+        if out.enable or out.tripped_by == before:
+            return None
+        return self._outputs(t_ns, out, force_status=True)

@@ -1,0 +1,88 @@
+"""``rig bench``: throughput of the rig, as ratios measured side by side in one run.
+
+1. Lockstep control steps per second through the ROS graph (plant, controller,
+   supervisor, observer, scenario as separate processes; with and without the recorder)
+   against the raw rclpy ping-pong round-trip rate between two processes measured
+   in the same run. One control step crosses two hops on its critical path (plant ->
+   controller -> plant, with plant -> supervisor -> plant in parallel), the same as one
+   ping-pong round trip, so *per hop* the ratio is steps/s over round trips/s.
+2. Composed-mode simulated seconds per wall second (the same stages in one process,
+   no middleware, no bag) against gym-electric-motor's DC motor environment stepped at
+   the same time step in the same run.
+
+Absolute numbers on this machine are noisy; the ratios are what the README reports.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import tempfile
+import time
+from pathlib import Path
+
+from . import scenarios
+from .composed import ComposedRun
+
+_RATE = re.compile(r"finished: (\d+) periods, t = [0-9.]+ s, ([0-9.]+) s wall, ([0-9.]+) periods/s")
+
+
+def graph_steps_per_second(duration: float, record: bool, dt: float = 1e-4) -> dict:
+    """Lockstep periods per wall second of the speed-step graph, from the plant's own count."""
+    from .graph import run_graph
+
+    sc = scenarios.make("speed_step", duration=duration, dt=dt)
+    tmp = Path(tempfile.mkdtemp(prefix="rig-bench-"))
+    bag = tmp / "bag" if record else None
+    g = run_graph(sc, bag, log_dir=tmp / "logs")
+    text = g.logs["plant"].read_text(errors="replace")
+    m = _RATE.search(text)
+    if not m:
+        raise RuntimeError(f"plant did not report its rate; log tail: {text[-800:]}")
+    return {"periods": int(m.group(1)), "wall_s": float(m.group(2)),
+            "steps_per_s": float(m.group(3)), "record": record,
+            "recorder": g.recorder_report.splitlines()[0] if g.recorder_report else ""}
+
+
+def composed_sim_seconds_per_wall_second(duration: float, dt: float = 1e-4) -> dict:
+    sc = scenarios.make("speed_step", duration=duration, dt=dt)
+    run = ComposedRun(sc.stages())
+    t0 = time.perf_counter()
+    run.run(sc.duration)
+    wall = time.perf_counter() - t0
+    steps = int(round(duration / dt))
+    return {"steps_per_s": steps / wall, "sim_seconds_per_wall_second": duration / wall, "dt": dt}
+
+
+def run_bench(duration: float = 3.0, quick: bool = False, dt: float = 1e-4) -> str:
+    from .bench_reference import gem_dc_steps_per_second, rclpy_pingpong_rate
+
+    ping_s = 1.0 if quick else duration
+    sim_s = 0.2 if quick else 1.0
+    results = {}
+    results["pingpong_events"] = rclpy_pingpong_rate(duration_s=ping_s, executor="events")
+    results["graph"] = graph_steps_per_second(sim_s, record=False, dt=dt)
+    results["graph_recorded"] = graph_steps_per_second(sim_s, record=True, dt=dt)
+    results["pingpong_events_after"] = rclpy_pingpong_rate(duration_s=ping_s, executor="events")
+    results["composed"] = composed_sim_seconds_per_wall_second(sim_s, dt=dt)
+    results["gem"] = gem_dc_steps_per_second(dt=dt, n_steps=int(sim_s / dt))
+    rt = 0.5 * (results["pingpong_events"]["round_trips_per_s"]
+                + results["pingpong_events_after"]["round_trips_per_s"])
+    g, gr = results["graph"]["steps_per_s"], results["graph_recorded"]["steps_per_s"]
+    c, ge = results["composed"]["sim_seconds_per_wall_second"], results["gem"]["sim_seconds_per_wall_second"]
+    lines = [
+        "rig bench (ratios measured side by side in this run)",
+        f"  rclpy ping-pong, 2 processes, EventsExecutor: {rt:,.0f} round trips/s "
+        f"({2 * rt:,.0f} hops/s)",
+        f"  lockstep graph, 5 node processes:           {g:,.0f} steps/s  -> {g / rt:.2f} of ping-pong per hop "
+        f"(target >= 0.80)",
+        f"  lockstep graph + recorder:                  {gr:,.0f} steps/s  -> {gr / rt:.2f} per hop",
+        f"  composed (one process, no middleware):      {c:,.3f} sim s / wall s "
+        f"({results['composed']['steps_per_s']:,.0f} steps/s)",
+        f"  gym-electric-motor DC env, same dt:         {ge:,.3f} sim s / wall s "
+        f"({results['gem']['steps_per_s']:,.0f} steps/s)",
+        f"  composed / gym-electric-motor:              {c / ge:.1f} x (target >= 100)",
+        "",
+        "json: " + json.dumps(results, default=str),
+    ]
+    return "\n".join(lines)

@@ -1,0 +1,192 @@
+"""``rig``: the rig's single command-line entry point.
+
+Subcommands::
+
+    rig list                          scenarios, machines and node executables
+    rig node PKG EXE [--ros-args ..]  start one node (as ros2 run would)
+    rig run SCENARIO [-p k=v ..]      run an experiment: bag + PNG + report
+    rig demo                          the default experiment through the ROS graph
+    rig record -o BAG                 record the rig's topics from a running graph
+    rig replay BAG [--run NODES]      republish a bag; optionally run estimator/protection
+                                      nodes against it and record their outputs
+    rig inspect BAG                   what a bag holds
+    rig bench                         throughput, measured side by side
+    rig machine NAME                  a machine's validated parameters
+
+Errors the user can fix (unknown parameter, missing bag, missing topic) print one line
+naming the problem and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from drive_core.errors import RigError
+
+
+def _kv(items: list[str] | None) -> dict[str, str]:
+    out = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise RigError(f"expected NAME=VALUE, got {item!r}")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def cmd_list(args) -> int:
+    from drive_core.machines import builtin_machines
+
+    from . import scenarios
+    from .runner import list_executables
+
+    print("scenarios:")
+    for name in scenarios.names():
+        params = ", ".join(f"{k}={v!r}" for k, v in scenarios.parameters(name).items())
+        print(f"  {name:24s} {scenarios.doc(name)}\n  {'':24s} ({params})")
+    print("machines:\n  " + "\n  ".join(builtin_machines()))
+    print("node executables (rig node PKG EXE):")
+    for pkg, exes in sorted(list_executables().items()):
+        print(f"  {pkg}: {', '.join(exes)}")
+    return 0
+
+
+def cmd_node(args) -> int:
+    from .runner import exec_node
+
+    exec_node(args.package, args.executable, args.rest)
+    return 0  # not reached
+
+
+def cmd_run(args) -> int:
+    from .experiment import run_experiment
+
+    result = run_experiment(args.scenario, params=_kv(args.param), mode=args.mode,
+                            out=Path(args.out) if args.out else None, plot=not args.no_plot,
+                            progress=not args.quiet)
+    print(result.summary())
+    return 0 if result.ok else 1
+
+
+def cmd_demo(args) -> int:
+    from .experiment import run_experiment
+
+    result = run_experiment("speed_step", mode="graph", progress=True)
+    print(result.summary())
+    return 0 if result.ok else 1
+
+
+def cmd_record(args) -> int:
+    from .runner import exec_node
+
+    ros_args = ["--ros-args", "-p", f"output:={args.output}"]
+    if args.topics:
+        ros_args += ["-p", f"topics:={args.topics}"]
+    if args.description:
+        ros_args += ["-p", f"description_file:={args.description}"]
+    exec_node("drive_rig", "recorder", ros_args)
+    return 0
+
+
+def cmd_replay(args) -> int:
+    from .replay import replay
+
+    result = replay(Path(args.bag), run_nodes=[n for n in (args.run or "").split(",") if n],
+                    out=Path(args.out) if args.out else None, rate=args.rate, topics=args.topics)
+    print(result)
+    return 0
+
+
+def cmd_inspect(args) -> int:
+    from .bagio import inspect_bag
+
+    print(inspect_bag(args.bag))
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from .bench import run_bench
+
+    print(run_bench(duration=args.duration, quick=args.quick))
+    return 0
+
+
+def cmd_machine(args) -> int:
+    from drive_core.machines import dump_machine, load_machine
+
+    print(dump_machine(load_machine(args.name)), end="")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="rig", description="Virtual drive test rig (ROS 2 Jazzy).")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    s = sub.add_parser("list", help="scenarios, machines, node executables")
+    s.set_defaults(fn=cmd_list)
+
+    s = sub.add_parser("node", help="start one node: rig node PKG EXE [--ros-args ...]")
+    s.add_argument("package")
+    s.add_argument("executable")
+    s.add_argument("rest", nargs=argparse.REMAINDER, help="arguments for the node (--ros-args ...)")
+    s.set_defaults(fn=cmd_node)
+
+    s = sub.add_parser("run", help="run a named experiment")
+    s.add_argument("scenario")
+    s.add_argument("-p", "--param", action="append", metavar="NAME=VALUE", help="scenario parameter")
+    s.add_argument("--mode", choices=("graph", "composed"), default="graph",
+                   help="graph: one ROS process per node (default); composed: one process, no middleware")
+    s.add_argument("-o", "--out", help="bag directory to write (default bags/<scenario>-<mode>-<time>)")
+    s.add_argument("--no-plot", action="store_true")
+    s.add_argument("-q", "--quiet", action="store_true")
+    s.set_defaults(fn=cmd_run)
+
+    s = sub.add_parser("demo", help="the default experiment through the ROS graph")
+    s.set_defaults(fn=cmd_demo)
+
+    s = sub.add_parser("record", help="record the rig's topics (until SIGINT)")
+    s.add_argument("-o", "--output", required=True)
+    s.add_argument("--topics", help="comma-separated topic keys (default: all rig topics)")
+    s.add_argument("--description", help="YAML file describing the experiment")
+    s.set_defaults(fn=cmd_record)
+
+    s = sub.add_parser("replay", help="republish a bag; optionally run nodes against it")
+    s.add_argument("bag")
+    s.add_argument("--run", help="comma-separated nodes to run against the replay "
+                                 "(load_torque_observer, supervisor), configured from the bag's description")
+    s.add_argument("-o", "--out", help="record the replay and the nodes' outputs into this bag")
+    s.add_argument("--rate", type=float, default=0.0, help="x recorded time (0: as fast as flow control allows)")
+    s.add_argument("--topics", help="comma-separated topic keys to republish")
+    s.set_defaults(fn=cmd_replay)
+
+    s = sub.add_parser("inspect", help="summarise a bag")
+    s.add_argument("bag")
+    s.set_defaults(fn=cmd_inspect)
+
+    s = sub.add_parser("bench", help="throughput benchmark, ratios measured side by side")
+    s.add_argument("--duration", type=float, default=3.0, help="seconds per measurement")
+    s.add_argument("--quick", action="store_true", help="shorter runs")
+    s.set_defaults(fn=cmd_bench)
+
+    s = sub.add_parser("machine", help="print a machine's validated parameters")
+    s.add_argument("name")
+    s.set_defaults(fn=cmd_machine)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.fn(args)
+    except RigError as exc:
+        print(f"rig: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("rig: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

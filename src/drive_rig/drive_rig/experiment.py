@@ -1,0 +1,135 @@
+"""Run a named experiment end to end: bag, figure, report.
+
+``run_experiment`` builds the scenario, runs it through the ROS graph (default) or
+composed in one process, writes the bag under ``bags/``, reads it back, computes the
+scenario's findings (``drive_rig.analysis``), and writes a PNG and a short Markdown
+report beside the bag.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from . import scenarios
+from .composed import ComposedRun
+
+
+def bags_dir() -> Path:
+    """``bags/`` of the project checkout (or $RIG_BAGS_DIR)."""
+    env = os.environ.get("RIG_BAGS_DIR")
+    if env:
+        return Path(env)
+    here = Path(__file__).resolve()
+    for parent in here.parents:
+        if (parent / "src" / "drive_rig").is_dir():
+            return parent / "bags"
+    return Path.cwd() / "bags"
+
+
+@dataclass
+class ExperimentResult:
+    scenario: str
+    mode: str
+    bag: Path
+    png: Path | None = None
+    report: Path | None = None
+    findings: dict = field(default_factory=dict)
+    recorder_report: str = ""
+    wall_time: float = 0.0
+    ok: bool = True
+
+    def summary(self) -> str:
+        lines = [f"{self.scenario} ({self.mode}) finished in {self.wall_time:.1f} s wall",
+                 f"  bag:    {self.bag}"]
+        if self.png:
+            lines.append(f"  figure: {self.png}")
+        if self.report:
+            lines.append(f"  report: {self.report}")
+        for line in self.findings.get("lines", []):
+            lines.append(f"  {line}")
+        if self.recorder_report:
+            first = self.recorder_report.splitlines()[0]
+            lines.append(f"  {first}")
+        return "\n".join(lines)
+
+
+class _Progress:
+    """One updating line on stderr for long runs."""
+
+    def __init__(self, label: str, enabled: bool):
+        self.label, self.enabled, self.last = label, enabled and sys.stderr.isatty(), -1
+
+    def __call__(self, k: int, n: int) -> None:
+        if not self.enabled:
+            return
+        pct = int(100 * k / max(n, 1))
+        if pct != self.last:
+            self.last = pct
+            sys.stderr.write(f"\r{self.label}: {pct:3d} %")
+            if k >= n:
+                sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def run_composed(scenario: scenarios.Scenario, bag: Path, progress=None) -> dict:
+    """The composed run of ``scenario`` into ``bag``; returns per-topic counts."""
+    from .bagio import BagWriter
+
+    stages = scenario.stages()
+    with BagWriter(bag, description=scenario.describe()) as writer:
+        counts = ComposedRun(stages).run(scenario.duration, sink=writer.write, progress=progress)
+    return counts
+
+
+def run_experiment(name: str, params: dict | None = None, mode: str = "graph",
+                   out: Path | None = None, plot: bool = True, progress: bool = True,
+                   timeout: float = 1800.0) -> ExperimentResult:
+    scenario = scenarios.make(name, **(params or {}))
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    bag = Path(out) if out else bags_dir() / f"{name}-{mode}-{stamp}"
+    bag.parent.mkdir(parents=True, exist_ok=True)
+    t0 = time.monotonic()
+    result = ExperimentResult(scenario=name, mode=mode, bag=bag)
+    if mode == "composed":
+        run_composed(scenario, bag, progress=_Progress(name, progress))
+    else:
+        from .graph import run_graph
+
+        if progress:
+            print(f"{name}: running {len(scenario.nodes)} nodes + recorder as ROS processes ...",
+                  file=sys.stderr, flush=True)
+        g = run_graph(scenario, bag, log_dir=bag.parent / f".{bag.name}.logs", timeout=timeout)
+        result.recorder_report = g.recorder_report
+        result.ok = "INCOMPLETE" not in g.recorder_report
+    result.wall_time = time.monotonic() - t0
+    from .analysis import analyse
+
+    result.findings = analyse(scenario, bag)
+    if plot:
+        from .bagio import read_bag
+        from .plots import plot_recording
+
+        result.png = bag.with_suffix(".png") if bag.suffix == "" else bag.parent / (bag.name + ".png")
+        plot_recording(read_bag(bag), result.png, title=scenario.title)
+    result.report = bag.parent / (bag.name + ".md")
+    result.report.write_text(report_markdown(scenario, result))
+    result.ok = result.ok and result.findings.get("ok", True)
+    return result
+
+
+def report_markdown(scenario: scenarios.Scenario, result: ExperimentResult) -> str:
+    lines = [f"# {scenario.title}", "", f"- scenario: `{scenario.name}` ({result.mode} run)",
+             f"- bag: `{result.bag.name}`", f"- parameters: `{scenario.parameters}`", ""]
+    if result.png:
+        lines += [f"![{scenario.name}]({result.png.name})", ""]
+    for line in result.findings.get("lines", []):
+        lines.append(f"- {line}")
+    if result.findings.get("table"):
+        lines += ["", result.findings["table"]]
+    if result.recorder_report:
+        lines += ["", "```", result.recorder_report, "```"]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,130 @@
+"""``rig replay``: republish a bag and run estimator / protection nodes against it.
+
+The nodes are configured from the bag's own description (the parameters they had when
+the bag was recorded), so the replay reproduces what they computed live; their outputs,
+with the replayed inputs, are recorded into a new bag.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import yaml
+
+from drive_core.errors import RigError
+
+from . import procs
+from .bagio import read_description
+from .replay_node import DEFAULT_KEYS
+from .runner import resolve
+from .scenarios import STAGES, NodeSpec
+
+
+def node_specs_from_description(description: dict, names: list[str]) -> dict[str, NodeSpec]:
+    nodes = description.get("nodes", {})
+    out = {}
+    for name in names:
+        if name not in STAGES:
+            raise RigError(f"replay --run: unknown node {name!r}; can run: "
+                           f"{', '.join(n for n in STAGES if n not in ('plant', 'scenario'))}")
+        if name in ("plant", "scenario"):
+            raise RigError(f"replay --run: {name} produces what the bag already holds; "
+                           f"run estimators or the supervisor against it")
+        params = dict(nodes.get(name, {}).get("parameters", {}))
+        if not params:
+            params = {"dt": description.get("dt", 1e-4)}
+            machine = description.get("nodes", {}).get("plant", {}).get("parameters", {}).get("machine")
+            if machine:
+                params["machine"] = machine
+        out[name] = NodeSpec(*STAGES[name], config=params)
+    return out
+
+
+def replay(bag: Path, run_nodes: list[str] | None = None, out: Path | None = None,
+           rate: float = 0.0, topics: str | None = None, timeout: float = 600.0,
+           log_dir: Path | None = None) -> str:
+    """Replay ``bag``; run ``run_nodes`` against it; record into ``out``. Returns a summary."""
+    bag = Path(bag)
+    description = read_description(bag)           # BagError if missing / not a bag
+    specs = node_specs_from_description(description, run_nodes or [])
+    stages = {n: s.stage_class()(s.config) for n, s in specs.items()}
+    consumers = defaultdict(int)
+    for st in stages.values():
+        for spec in st.active_inputs():
+            consumers[spec.key] += 1
+    if topics:
+        keys = [k.strip() for k in topics.split(",") if k.strip()]
+    elif stages:
+        keys = ["clock"] + sorted(k for k in consumers if k != "clock")
+    else:
+        keys = list(DEFAULT_KEYS)
+    record = out is not None
+    log_dir = Path(log_dir or tempfile.mkdtemp(prefix="rig-replay-"))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    did = procs.free_domain_id()
+    env = procs.clean_env(did)
+    params = {}
+    for name, st in stages.items():
+        p = dict(specs[name].config)
+        p["expected_subscribers"] = ",".join(f"{k}=1" for k in st.OUTPUTS) if record else \
+            ",".join(f"{k}=0" for k in st.OUTPUTS)
+        params[f"/{name}"] = {"ros__parameters": p}
+    params_file = log_dir / "params.yaml"
+    params_file.write_text(yaml.safe_dump(params, sort_keys=False))
+    started = {}
+    t0 = time.monotonic()
+    try:
+        if record:
+            desc = dict(description)
+            desc["replay_of"] = str(bag)
+            desc["replayed_nodes"] = sorted(specs)
+            desc_file = log_dir / "description.yaml"
+            desc_file.write_text(yaml.safe_dump(desc, sort_keys=False))
+            rec_keys = set(keys) | {k for st in stages.values() for k in st.OUTPUTS} | {"diagnostics"}
+            started["recorder"] = procs.start_process(
+                resolve("drive_rig", "recorder") + [
+                    "--ros-args", "-p", f"output:={out}", "-p", f"description_file:={desc_file}",
+                    "-p", f"topics:={','.join(sorted(rec_keys))}"],
+                env, log_dir / "recorder.log")
+        for name, spec in specs.items():
+            started[name] = procs.start_process(
+                resolve(spec.package, spec.executable) + [
+                    "--ros-args", "--params-file", str(params_file), "-r", f"__node:={name}"],
+                env, log_dir / f"{name}.log")
+        min_subs = 1 if (record or stages) else 0
+        started["replay"] = procs.start_process(
+            resolve("drive_rig", "replay") + [
+                "--ros-args", "-p", f"bag:={bag}", "-p", f"topics:={','.join(keys)}",
+                "-p", f"rate:={float(rate)}", "-p", f"min_subscribers:={min_subs}"],
+            env, log_dir / "replay.log")
+        rp = started["replay"]
+        deadline = time.monotonic() + timeout
+        while rp.poll() is None:
+            if time.monotonic() > deadline:
+                raise RigError(f"replay of {bag} did not finish within {timeout:.0f} s (logs in {log_dir})")
+            time.sleep(0.05)
+        if rp.returncode != 0:
+            raise RigError(f"replay failed: {procs.read_log_tail(log_dir / 'replay.log', 800).strip()}")
+        # give the nodes a moment to process the tail of the stream
+        time.sleep(0.5)
+    finally:
+        for name, p in started.items():
+            if name not in ("recorder", "replay"):
+                procs.stop_process(p, timeout=5.0)
+        if "replay" in started:
+            procs.stop_process(started["replay"], timeout=5.0)
+        if "recorder" in started:
+            procs.stop_process(started["recorder"], timeout=15.0)
+        procs.release_domain_id(did)
+    lines = [f"replayed {bag} ({', '.join(keys)}) in {time.monotonic() - t0:.1f} s"]
+    if specs:
+        lines.append(f"  ran: {', '.join(specs)}")
+    if record:
+        text = (log_dir / "recorder.log").read_text(errors="replace")
+        i = text.find("recorder: ")
+        lines.append("  " + (text[i:].strip() if i >= 0 else text[-1500:]).replace("\n", "\n  "))
+        lines.append(f"  new bag: {out}")
+    return "\n".join(lines)

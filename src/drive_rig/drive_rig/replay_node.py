@@ -1,0 +1,98 @@
+"""ROS node ``replay``: republish a recorded bag on its own (simulation) time.
+
+Publishes ``/clock`` and the chosen topics in stamp order, so estimator and protection
+nodes can run against a recording. Flow control instead of a wall-clock pace by default:
+the publishers are reliable with keep-all history, so a slow subscriber slows the replay
+rather than losing samples; ``rate`` > 0 paces it to ``rate`` x the recorded time.
+The raw CDR bytes of the bag are published as they are (no re-serialisation).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from drive_core.errors import RigError
+from drive_core.topics import TOPICS, ros_type
+from drive_ros.main import run
+
+from .bagio import iter_raw
+
+REPLAY_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
+
+# what a replay republishes by default: the plant's measurements, the commands and the
+# references, i.e. everything an estimator or the supervisor consumes
+DEFAULT_KEYS = ("clock", "phase_currents", "phase_voltages", "shaft", "voltage_command",
+                "load_torque_command", "speed_reference", "temperature_stator", "temperature_rotor")
+
+
+class ReplayNode(Node):
+    def __init__(self):
+        super().__init__("replay")
+        self.declare_parameter("bag", "")
+        self.declare_parameter("topics", "")         # comma-separated keys; empty: DEFAULT_KEYS
+        self.declare_parameter("rate", 0.0)          # 0: as fast as flow control allows
+        self.declare_parameter("rig_namespace", "/rig")
+        self.declare_parameter("min_subscribers", 1)  # wait for this many on each replayed topic
+        self.declare_parameter("match_timeout", 10.0)
+        bag = self.get_parameter("bag").value
+        if not bag:
+            raise RigError("replay.bag: give the bag to replay (-p bag:=bags/NAME)")
+        ns = self.get_parameter("rig_namespace").value
+        keys = [k.strip() for k in self.get_parameter("topics").value.split(",") if k.strip()] \
+            or list(DEFAULT_KEYS)
+        names = {TOPICS[k].name(ns): TOPICS[k] for k in keys if k in TOPICS}
+        unknown = [k for k in keys if k not in TOPICS]
+        if unknown:
+            raise RigError(f"replay.topics: unknown topic key(s) {', '.join(unknown)}")
+        self.messages = iter_raw(bag, list(names))    # validates the bag (clear BagError)
+        self.pubs = {n: self.create_publisher(ros_type(t.msg_type), n, REPLAY_QOS)
+                     for n, t in names.items()}
+        self.rate = float(self.get_parameter("rate").value)
+        self.min_subs = int(self.get_parameter("min_subscribers").value)
+        self.match_deadline = time.monotonic() + float(self.get_parameter("match_timeout").value)
+        self.count = 0
+        self.done = False
+        self.started = None
+        self.first_t = None
+        self.create_timer(0.02, self._tick)
+
+    def _matched(self) -> bool:
+        # /clock may legitimately have no subscriber; every other replayed topic needs its readers
+        return all(p.get_subscription_count() >= self.min_subs
+                   for n, p in self.pubs.items() if n != "/clock")
+
+    def _tick(self) -> None:
+        if self.done:
+            return
+        if self.started is None:
+            if not self._matched() and time.monotonic() < self.match_deadline:
+                return
+            self.started = time.monotonic()
+        budget_end = time.monotonic() + 0.05
+        for name, t_ns, raw in self.messages:
+            if self.first_t is None:
+                self.first_t = t_ns
+            if self.rate > 0:
+                due = self.started + (t_ns - self.first_t) * 1e-9 / self.rate
+                delay = due - time.monotonic()
+                if delay > 0:
+                    time.sleep(min(delay, 0.05))
+            self.pubs[name].publish(raw)
+            self.count += 1
+            if time.monotonic() > budget_end:
+                return  # give the executor a turn
+        self.get_logger().info(f"replay finished: {self.count} messages")
+        self.done = True
+
+
+def main(args=None):
+    sys.exit(run(ReplayNode, args=args))
+
+
+if __name__ == "__main__":
+    main()

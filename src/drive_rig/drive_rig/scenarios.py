@@ -1,0 +1,266 @@
+"""Experiments as named, parameterised scenarios: the one source of truth of a run.
+
+A scenario says which nodes run with which parameters; the graph launcher turns it into
+processes and a parameter file, the composed runner into stages. Each is made by a
+factory whose keyword arguments are the experiment's parameters (``rig run NAME -p
+speed=300``), with defaults that reproduce the documented experiment.
+"""
+
+from __future__ import annotations
+
+import inspect
+import json
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+from drive_core.errors import ParameterError
+from drive_core.machines import load_machine_with_overrides
+
+RPM = 2 * math.pi / 60
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node of a run: where its executable lives, its stage class and parameters."""
+
+    package: str
+    executable: str
+    stage: str            # "module:Class" of the stage, imported on demand
+    config: dict
+
+    def stage_class(self):
+        import importlib
+
+        mod, _, cls = self.stage.partition(":")
+        return getattr(importlib.import_module(mod), cls)
+
+
+STAGES = {
+    "plant": ("drive_plant", "dc_plant", "drive_plant.dc_plant_stage:DCPlantStage"),
+    "controller": ("drive_control", "dc_controller", "drive_control.dc_controller_stage:DCControllerStage"),
+    "load_torque_observer": ("drive_estimators", "load_torque_observer",
+                             "drive_estimators.load_torque_observer_stage:LoadTorqueObserverStage"),
+    "supervisor": ("drive_protection", "supervisor", "drive_protection.supervisor_stage:SupervisorStage"),
+    "scenario": ("drive_rig", "scenario", "drive_rig.scenario_stage:ScenarioStage"),
+}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A complete experiment: nodes and parameters, duration, analysis."""
+
+    name: str
+    title: str
+    duration: float
+    nodes: dict[str, NodeSpec]
+    parameters: dict = field(default_factory=dict)   # the factory arguments used
+    analysis: dict = field(default_factory=dict)     # what to compute from the recording
+
+    def stages(self):
+        """Instantiate every node's stage (the composed run)."""
+        return [spec.stage_class()(spec.config) for spec in self.nodes.values()]
+
+    def describe(self) -> dict:
+        """The experiment description stored in every bag of this scenario."""
+        from drive_rig import __version__
+
+        plant = self.nodes["plant"].config
+        spec = load_machine_with_overrides(plant.get("machine", "festo_emms_as_70"),
+                                           plant.get("machine_overrides", ""))
+        return {
+            "scenario": self.name,
+            "title": self.title,
+            "parameters": self.parameters,
+            "duration": self.duration,
+            "dt": plant.get("dt"),
+            "seed": plant.get("seed", 0),
+            "machine": spec.to_mapping(),
+            "nodes": {name: {"package": n.package, "executable": n.executable, "parameters": n.config}
+                      for name, n in self.nodes.items()},
+            "analysis": self.analysis,
+            "project_version": __version__,
+        }
+
+
+_REGISTRY: dict[str, Callable[..., Scenario]] = {}
+
+
+def scenario(fn: Callable[..., Scenario]) -> Callable[..., Scenario]:
+    _REGISTRY[fn.__name__] = fn
+    return fn
+
+
+def names() -> list[str]:
+    return sorted(_REGISTRY)
+
+
+def doc(name: str) -> str:
+    return (inspect.getdoc(_REGISTRY[name]) or "").split("\n")[0]
+
+
+def parameters(name: str) -> dict[str, Any]:
+    sig = inspect.signature(_REGISTRY[name])
+    return {p.name: p.default for p in sig.parameters.values()}
+
+
+def make(name: str, **params) -> Scenario:
+    """Build scenario ``name`` with ``params`` overriding its defaults."""
+    if name not in _REGISTRY:
+        raise ParameterError(f"unknown scenario {name!r}; known: {', '.join(names())}")
+    known = parameters(name)
+    unknown = sorted(set(params) - set(known))
+    if unknown:
+        raise ParameterError(f"scenario {name}: unknown parameter(s) {', '.join(unknown)}; "
+                             f"known: {', '.join(f'{k}={v!r}' for k, v in known.items())}")
+    coerced = {}
+    for k, v in params.items():
+        default = known[k]
+        if isinstance(v, str) and not isinstance(default, str):
+            try:
+                v = json.loads(v)
+            except json.JSONDecodeError:
+                raise ParameterError(f"scenario {name}: {k}={v!r} is not a {type(default).__name__}") from None
+        if isinstance(default, float) and isinstance(v, int) and not isinstance(v, bool):
+            v = float(v)
+        if default is not None and type(v) is not type(default):
+            raise ParameterError(f"scenario {name}: {k} must be {type(default).__name__}, got {v!r}")
+        coerced[k] = v
+    return _REGISTRY[name](**coerced)
+
+
+def _dc_rig(name: str, title: str, *, duration: float, dt: float, seed: int, machine: str,
+            speed_profile: dict, load_profile: dict, controller: str = "cascade",
+            gains: dict | None = None, voltage_profile: dict | None = None,
+            plant_overrides: dict | None = None, nominal_overrides: dict | None = None,
+            supervisor: dict | None = None, protection: bool = True, estimator: bool = True,
+            parameters: dict | None = None, analysis: dict | None = None) -> Scenario:
+    """Assemble the DC rig's nodes (plant, controller, supervisor, observer, scenario)."""
+    common = {"dt": dt}
+    plant_ovr = json.dumps(plant_overrides) if plant_overrides else ""
+    nominal_ovr = json.dumps(nominal_overrides) if nominal_overrides else ""
+    cfg = {
+        "plant": {**common, "machine": machine, "machine_overrides": plant_ovr, "seed": seed,
+                  "use_protection": protection, "use_load": True},
+        "controller": {**common, "machine": machine, "machine_overrides": nominal_ovr,
+                       "controller": controller, "gains": json.dumps(gains or {}),
+                       "voltage_profile": json.dumps(voltage_profile) if voltage_profile else "",
+                       "use_protection": protection},
+        "scenario": {**common, "speed_profile": json.dumps(speed_profile),
+                     "load_profile": json.dumps(load_profile)},
+    }
+    if protection:
+        cfg["supervisor"] = {**common, "machine": machine, "machine_overrides": plant_ovr,
+                             **(supervisor or {})}
+    if estimator:
+        cfg["load_torque_observer"] = {**common, "machine": machine, "machine_overrides": nominal_ovr}
+    nodes = {n: NodeSpec(*STAGES[n], config=c) for n, c in cfg.items()}
+    return Scenario(name=name, title=title, duration=duration, nodes=nodes,
+                    parameters=parameters or {}, analysis=analysis or {})
+
+
+def _args() -> dict:
+    frame = inspect.currentframe().f_back
+    info = inspect.getargvalues(frame)
+    return {a: info.locals[a] for a in info.args}
+
+
+# -- the experiments -------------------------------------------------------------------
+
+@scenario
+def speed_step(speed: float = 200.0, t_step: float = 0.02, load: float = 0.0,
+               duration: float = 0.3, dt: float = 1e-4, seed: int = 0,
+               machine: str = "festo_emms_as_70") -> Scenario:
+    """Speed step from standstill under the cascaded speed/current PI (the default experiment)."""
+    return _dc_rig("speed_step", f"Speed step 0 -> {speed:g} rad/s at {t_step:g} s",
+                   duration=duration, dt=dt, seed=seed, machine=machine,
+                   speed_profile={"kind": "step", "t0": t_step, "before": 0.0, "after": speed},
+                   load_profile={"kind": "constant", "value": load},
+                   parameters=_args(), analysis={"step": {"signal": "speed", "t0": t_step,
+                                                           "initial": 0.0, "final": speed}})
+
+
+@scenario
+def speed_ramp(speed: float = 300.0, t0: float = 0.02, t1: float = 0.22, load: float = 0.0,
+               duration: float = 0.35, dt: float = 1e-4, seed: int = 0,
+               machine: str = "festo_emms_as_70") -> Scenario:
+    """Speed ramp 0 -> speed between t0 and t1 (tracking error reported)."""
+    return _dc_rig("speed_ramp", f"Speed ramp 0 -> {speed:g} rad/s over [{t0:g}, {t1:g}] s",
+                   duration=duration, dt=dt, seed=seed, machine=machine,
+                   speed_profile={"kind": "ramp", "t0": t0, "t1": t1, "v0": 0.0, "v1": speed},
+                   load_profile={"kind": "constant", "value": load},
+                   parameters=_args(), analysis={"tracking": {"t0": t0, "t1": t1}})
+
+
+@scenario
+def load_step(speed: float = 200.0, load: float = 1.5, t_load: float = 0.15,
+              duration: float = 0.35, dt: float = 1e-4, seed: int = 0,
+              machine: str = "festo_emms_as_70") -> Scenario:
+    """Load-torque step at constant speed: speed dip, recovery and the observer's estimate."""
+    return _dc_rig("load_step", f"Load step 0 -> {load:g} N m at {t_load:g} s, {speed:g} rad/s",
+                   duration=duration, dt=dt, seed=seed, machine=machine,
+                   speed_profile={"kind": "ramp", "t0": 0.0, "t1": 0.05, "v0": 0.0, "v1": speed},
+                   load_profile={"kind": "step", "t0": t_load, "before": 0.0, "after": load},
+                   parameters=_args(), analysis={"load_step": {"t0": t_load, "load": load, "speed": speed}})
+
+
+@scenario
+def seed_open_loop_step(voltage: float = 360.0, t_step: float = 0.01, duration: float = 0.3,
+                        dt: float = 1e-4, seed: int = 0,
+                        machine: str = "festo_emms_as_70_seed") -> Scenario:
+    """Seed 002 open-loop step: rated voltage on the armature, speed response vs eq. (3)."""
+    return _dc_rig("seed_open_loop_step", f"Open-loop {voltage:g} V step ({machine})",
+                   duration=duration, dt=dt, seed=seed, machine=machine, controller="open_loop",
+                   voltage_profile={"kind": "step", "t0": t_step, "before": 0.0, "after": voltage},
+                   speed_profile={"kind": "constant", "value": 0.0},
+                   load_profile={"kind": "constant", "value": 0.0},
+                   # the seed simulates the bare machine: no current limit, ADC range for the inrush
+                   plant_overrides={"sensors": {"adc_range": 100.0}}, protection=False,
+                   parameters=_args(),
+                   analysis={"step": {"signal": "speed", "t0": t_step, "initial": 0.0},
+                             "seed002": {"kind": "open", "input": voltage,
+                                         "claimed": {"rise_time": 0.09, "settling_time": 0.25}}})
+
+
+@scenario
+def seed_closed_loop_step(speed: float = 429.35, t_step: float = 0.01, duration: float = 0.3,
+                          dt: float = 1e-4, seed: int = 0,
+                          machine: str = "festo_emms_as_70_seed") -> Scenario:
+    """Seed 002 closed-loop step under its PID speed loop, vs eq. (3) with the same PID."""
+    return _dc_rig("seed_closed_loop_step", f"Closed-loop PID step to {speed:g} rad/s ({machine})",
+                   duration=duration, dt=dt, seed=seed, machine=machine, controller="pid",
+                   speed_profile={"kind": "step", "t0": t_step, "before": 0.0, "after": speed},
+                   load_profile={"kind": "constant", "value": 0.0},
+                   plant_overrides={"sensors": {"adc_range": 100.0}}, protection=False,
+                   parameters=_args(),
+                   analysis={"step": {"signal": "speed", "t0": t_step, "initial": 0.0, "final": speed},
+                             "seed002": {"kind": "closed", "input": speed,
+                                         "claimed": {"rise_time": 0.025, "settling_time": 0.05,
+                                                     "overshoot": 5.0}}})
+
+
+@scenario
+def overload(speed: float = 300.0, load: float = 3.2, t_load: float = 0.1,
+             energy_meter: bool = True, duration: float = 1.5, dt: float = 1e-4, seed: int = 0,
+             machine: str = "festo_emms_as_70") -> Scenario:
+    """Sustained overload above rated torque: the energy meter allows it, then trips to rated."""
+    return _dc_rig("overload", f"Overload {load:g} N m at {speed:g} rad/s "
+                   f"({'energy meter' if energy_meter else 'plain limiter'})",
+                   duration=duration, dt=dt, seed=seed, machine=machine,
+                   speed_profile={"kind": "ramp", "t0": 0.0, "t1": 0.05, "v0": 0.0, "v1": speed},
+                   load_profile={"kind": "step", "t0": t_load, "before": 0.0, "after": load},
+                   supervisor={"energy_meter": energy_meter}, parameters=_args(),
+                   analysis={"protection": {"t_load": t_load}})
+
+
+@scenario
+def repeated_overload(speed: float = 300.0, load: float = 3.2, period: float = 0.4,
+                      width: float = 0.25, duration: float = 3.0, dt: float = 1e-4, seed: int = 0,
+                      machine: str = "festo_emms_as_70") -> Scenario:
+    """Repeated short overloads, each below the meter's threshold: the meter still trips."""
+    return _dc_rig("repeated_overload", f"Repeated {width:g} s overloads of {load:g} N m every {period:g} s",
+                   duration=duration, dt=dt, seed=seed, machine=machine,
+                   speed_profile={"kind": "ramp", "t0": 0.0, "t1": 0.05, "v0": 0.0, "v1": speed},
+                   load_profile={"kind": "pulses", "t0": 0.1, "period": period, "width": width,
+                                 "low": 0.5, "high": load},
+                   parameters=_args(), analysis={"protection": {"t_load": 0.1}})

@@ -1,0 +1,74 @@
+"""The uniform ``main`` of every rig node: init, spin, clean shutdown, clear errors.
+
+SIGINT and SIGTERM end the spin (rclpy's own handlers are off, so the node can still
+publish its final diagnostics and flush before it goes); a :class:`RigError` at start-up
+(an unknown or non-physical parameter) prints one line naming the problem and exits 2.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+
+import rclpy
+from rclpy.signals import SignalHandlerOptions
+
+from drive_core.errors import RigError
+
+LINGER_S = 0.3  # let reliable writers deliver the last samples before the node is destroyed
+
+
+def run(make_node, args=None, executor: str = "events") -> int:
+    """Create the node with ``make_node()`` and spin it until a signal or ``node.done``."""
+    stop = {"flag": False}
+
+    def _handler(signum, frame):
+        stop["flag"] = True
+
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    old = {s: signal.signal(s, _handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    node = None
+    code = 0
+    try:
+        try:
+            node = make_node()
+        except RigError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        if executor == "events":
+            from rclpy.experimental import EventsExecutor
+            ex = EventsExecutor()
+        else:
+            from rclpy.executors import SingleThreadedExecutor
+            ex = SingleThreadedExecutor()
+        ex.add_node(node)
+        while not stop["flag"] and not getattr(node, "done", False) and rclpy.ok():
+            ex.spin_once(timeout_sec=0.05)
+        if hasattr(node, "on_shutdown"):
+            node.on_shutdown()
+        if hasattr(node, "publish_diagnostics"):
+            node.publish_diagnostics()
+        end = time.monotonic() + LINGER_S
+        while time.monotonic() < end and rclpy.ok():
+            ex.spin_once(timeout_sec=0.02)
+        ex.remove_node(node)
+    except RigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+        for s, h in old.items():
+            signal.signal(s, h)
+    return code
+
+
+def stage_main(stage_cls, node_cls=None, args=None) -> None:
+    """``main`` for a node hosting ``stage_cls`` (``node_cls`` defaults to StageNode)."""
+    from .node import StageNode
+
+    cls = node_cls or StageNode
+    sys.exit(run(lambda: cls(stage_cls), args=args))

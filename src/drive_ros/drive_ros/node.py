@@ -1,0 +1,280 @@
+"""A ROS 2 node hosting one :class:`drive_core.stage.Stage`: the rig's uniform node shell.
+
+The node only moves data: it declares the stage's parameters as ROS parameters, turns
+incoming messages into flat values filed by stamp, calls ``stage.step`` when the inputs of
+a period are complete (the lockstep protocol of docs/architecture.md), and publishes the
+outputs. It counts what it publishes and reports its health on ``/diagnostics``.
+
+Two ways a stage is clocked:
+
+- the *master* (the plant) owns time: it publishes ``t_0``, then advances from ``t_k`` to
+  ``t_{k+1}`` once its inputs stamped ``t_k`` are there (or, paced to the wall clock,
+  with the latest inputs received);
+- every other stage is *reactive*: the stamps of its first non-lagged input define its
+  periods, so the same node runs live or against a replayed bag.
+
+Each wait has a wall-clock timeout (``input_timeout``): a missing input is then declared
+lost, the stage sees ``None`` (its safe default) and the node reports ERROR.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.node import Node
+
+from drive_core.errors import ParameterError
+from drive_core.stage import ParamSpec
+from drive_core.topics import topic, topic_name, ros_type
+
+from .convert import from_msg, to_msg
+from .qos import qos_for
+
+OK, WARN, ERROR = 0, 1, 2
+
+SHELL_PARAMS = (
+    ParamSpec("expected_subscribers", "",
+              "per output 'key=n,key=n': wait until each output has n matched subscribers "
+              "before publishing (default 1 each)"),
+    ParamSpec("input_timeout", 2.0, "wall-clock seconds to wait for an input before declaring it lost"),
+    ParamSpec("diagnostics_period", 1.0, "wall-clock seconds between /diagnostics reports"),
+)
+MASTER_PARAMS = (
+    ParamSpec("duration", 0.0, "simulated seconds to run (0: until stopped)"),
+    ParamSpec("pace", "lockstep", "lockstep (deterministic, default) or realtime (wall-clock)"),
+    ParamSpec("real_time_factor", 1.0, "simulated seconds per wall second when pace = realtime"),
+    ParamSpec("exit_on_finish", False, "exit the process once duration is reached"),
+)
+
+_ROS_TYPES = {bool: "bool", int: "integer", float: "double", str: "string"}
+
+
+class StageNode(Node):
+    """Host ``stage_cls`` as a ROS node (see module docstring)."""
+
+    def __init__(self, stage_cls, node_name: str | None = None, **node_kwargs):
+        super().__init__(node_name or stage_cls.name, **node_kwargs)
+        self.stage_cls = stage_cls
+        master = getattr(stage_cls, "master", False)
+        shell_specs = SHELL_PARAMS + (MASTER_PARAMS if master else ())
+        stage_values = {p.name: self._declare(p) for p in stage_cls.param_specs()}
+        self.shell = {p.name: self._declare(p) for p in shell_specs}
+        self.stage = stage_cls(stage_values)          # validates; may raise ParameterError
+        self.master = master
+        self.ns = self.stage.config["rig_namespace"]
+        self.health = (OK, "waiting for peers")
+        self.published = defaultdict(int)
+        self.lost: set[str] = set()
+        self.done = False
+        self.finished = False
+
+        # outputs
+        self.pubs = {}
+        for key in self.stage.OUTPUTS:
+            t = topic(key)
+            self.pubs[key] = self.create_publisher(ros_type(t.msg_type), t.name(self.ns), qos_for(key))
+        self.expected = self._parse_expected(self.shell["expected_subscribers"])
+        self.diag_pub = self.create_publisher(ros_type(topic("diagnostics").msg_type),
+                                              topic_name("diagnostics"), qos_for("diagnostics"))
+        # inputs, filed by stamp
+        self.inputs = self.stage.active_inputs()
+        self.inbox: dict[str, dict[int, dict]] = {i.key: {} for i in self.inputs}
+        self.latest: dict[str, dict] = {}
+        self.subs = []
+        for spec in self.inputs:
+            t = topic(spec.key)
+            self.subs.append((spec, self.create_subscription(
+                ros_type(t.msg_type), t.name(self.ns),
+                lambda msg, key=spec.key: self._on_input(key, msg), qos_for(spec.key))))
+        primary = [i for i in self.inputs if i.lag == 0]
+        self.primary = primary[0].key if (primary and not master) else None
+        self.primary_stamps: list[int] = []     # reactive: stamps of the primary input, in order
+        self.k = 0
+        self.ready = False
+        self.wait_started = None
+        self.t_ns = 0
+        self.wall0 = None
+        self.create_timer(0.02, self._on_tick)
+        self.create_timer(self.shell["diagnostics_period"], self.publish_diagnostics)
+
+    # -- parameters -----------------------------------------------------------------
+    def _declare(self, spec: ParamSpec):
+        desc = ParameterDescriptor(description=spec.description)
+        value = self.declare_parameter(spec.name, spec.default, desc).value
+        return spec.coerce(value, self.get_name())
+
+    def _parse_expected(self, text: str) -> dict[str, int]:
+        out = {key: 1 for key in self.pubs}
+        for item in filter(None, (s.strip() for s in text.split(","))):
+            key, _, n = item.partition("=")
+            if key not in out or not n.strip().isdigit():
+                raise ParameterError(f"{self.get_name()}.expected_subscribers: bad item {item!r} "
+                                     f"(outputs: {', '.join(out)})")
+            out[key] = int(n)
+        return out
+
+    # -- transport ------------------------------------------------------------------
+    def _on_input(self, key: str, msg) -> None:
+        t_ns, values = from_msg(key, msg)
+        if key in self.lost:
+            self.lost.discard(key)
+            self.get_logger().warn(f"input {key} is back at t = {t_ns * 1e-9:.6f} s")
+        self.inbox[key][t_ns] = values
+        self.latest[key] = values
+        if key == self.primary:
+            self.primary_stamps.append(t_ns)
+        self.on_input(key, t_ns, values)
+        self._advance()
+
+    def on_input(self, key: str, t_ns: int, values: dict) -> None:
+        """Hook for subclasses (the supervisor checks commands here); default nothing."""
+
+    def publish(self, key: str, t_ns: int, values: dict) -> None:
+        self.pubs[key].publish(to_msg(key, t_ns, values))
+        self.published[key] += 1
+
+    def _publish_outputs(self, t_out: int, outputs: dict) -> None:
+        for key, values in outputs.items():
+            self.publish(key, t_out, values)
+
+    def _check_ready(self) -> bool:
+        for key, pub in self.pubs.items():
+            if pub.get_subscription_count() < self.expected[key]:
+                return False
+        for spec, sub in self.subs:
+            if not spec.optional and sub.get_publisher_count() < 1:
+                return False
+        return True
+
+    # -- stepping -------------------------------------------------------------------
+    def _period_stamp(self, k: int) -> int | None:
+        if self.master:
+            return k * self.stage.dt_ns
+        if k < len(self.primary_stamps):
+            return self.primary_stamps[k]
+        return None
+
+    def _available(self, k: int) -> dict:
+        avail = {}
+        for spec in self.inputs:
+            t = self._period_stamp(k - spec.lag) if k - spec.lag >= 0 else None
+            if t is not None and t in self.inbox[spec.key]:
+                avail[spec.key] = self.inbox[spec.key][t]
+            elif spec.key in self.lost:
+                avail[spec.key] = None
+        return avail
+
+    def _advance(self) -> None:
+        if not self.ready or self.finished:
+            return
+        if self.master and self.shell["pace"] == "realtime":
+            return  # stepped by the wall-clock tick
+        while True:
+            t_k = self._period_stamp(self.k)
+            if t_k is None or self._master_done(t_k):
+                return
+            avail = self._available(self.k)
+            missing = [m for m in self.stage.missing(self.k, avail) if m not in self.lost]
+            if missing:
+                if self.wait_started is None:
+                    self.wait_started = (time.monotonic(), tuple(missing))
+                return
+            self._do_step(t_k, {s.key: avail.get(s.key) for s in self.inputs})
+
+    def step_stage(self, t_k: int, inputs: dict) -> dict:
+        """Call the stage for period ``k`` (subclasses add what only the node knows)."""
+        return self.stage.step(self.k, t_k, inputs)
+
+    def _do_step(self, t_k: int, inputs: dict) -> None:
+        self.wait_started = None
+        outputs = self.step_stage(t_k, inputs)
+        t_out = t_k + self.stage.dt_ns if self.stage.leading else t_k
+        self._publish_outputs(t_out, outputs)
+        self.t_ns = t_out
+        # forget inputs older than the largest lag can need
+        keep_from = self._period_stamp(max(0, self.k - 1))
+        for box in self.inbox.values():
+            for stamp in [s for s in box if keep_from is not None and s < keep_from]:
+                del box[stamp]
+        self.k += 1
+        if self.health[0] == OK:
+            self.health = (OK, "running")
+
+    def _master_done(self, t_k: int) -> bool:
+        if not self.master:
+            return False
+        duration = self.shell["duration"]
+        if duration > 0 and t_k >= int(round(duration * 1e9)):
+            self.finished = True
+            self.health = (self.health[0], f"finished at t = {t_k * 1e-9:.6f} s" if self.health[0] == OK
+                           else self.health[1])
+            wall = time.monotonic() - (self.wall0 or time.monotonic())
+            rate = self.k / wall if wall > 0 else float("nan")
+            self.publish_diagnostics()
+            self.get_logger().info(f"finished: {self.k} periods, t = {t_k * 1e-9:.6f} s, "
+                                   f"{wall:.3f} s wall, {rate:.1f} periods/s")
+            if self.shell["exit_on_finish"]:
+                self.done = True
+            return True
+        return False
+
+    def _on_tick(self) -> None:
+        if not self.ready:
+            if not self._check_ready():
+                return
+            self.ready = True
+            self.health = (OK, "running")
+            if self.master or self.stage.leading:
+                initial = self.stage.initial_outputs()
+                if initial:
+                    self._publish_outputs(0, initial)
+            self.wall0 = time.monotonic()
+            self._advance()
+            return
+        if self.master and self.shell["pace"] == "realtime" and not self.finished:
+            self._realtime_steps()
+            return
+        if self.wait_started is not None and not self.finished:
+            started, missing = self.wait_started
+            if time.monotonic() - started > self.shell["input_timeout"]:
+                for key in missing:
+                    self.lost.add(key)
+                msg = (f"input(s) {', '.join(missing)} lost: nothing for period "
+                       f"t = {self._period_stamp(self.k) * 1e-9:.6f} s within "
+                       f"{self.shell['input_timeout']:.1f} s")
+                self.health = (ERROR, msg)
+                self.get_logger().error(msg)
+                self.publish_diagnostics()
+                self.wait_started = None
+                self._advance()
+
+    def _realtime_steps(self) -> None:
+        due = int((time.monotonic() - self.wall0) * self.shell["real_time_factor"] / self.stage.dt)
+        while self.k < due:
+            t_k = self._period_stamp(self.k)
+            if self._master_done(t_k):
+                return
+            inputs = {}
+            for spec in self.inputs:
+                box = self.inbox[spec.key]
+                inputs[spec.key] = self.latest.get(spec.key)
+                box.clear()
+            self._do_step(t_k, inputs)
+
+    # -- health ---------------------------------------------------------------------
+    def publish_diagnostics(self) -> None:
+        level, message = self.health
+        values = {"k": str(self.k), "t": f"{self.t_ns * 1e-9:.9f}"}
+        for key in self.pubs:
+            values[f"published:{topic(key).name(self.ns)}"] = str(self.published[key])
+        if self.lost:
+            values["lost_inputs"] = ",".join(sorted(self.lost))
+        values.update(self.extra_diagnostics())
+        status = {"level": level, "name": self.get_fully_qualified_name(), "message": message,
+                  "hardware_id": self.stage_cls.__name__, "values": values}
+        self.diag_pub.publish(to_msg("diagnostics", self.t_ns, {"status": [status]}))
+
+    def extra_diagnostics(self) -> dict:
+        return {}
