@@ -7,6 +7,7 @@
   <maintainer email="rig@example.org">Drive rig developers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>drive_core</exec_depend>
+  <exec_depend>drive_ros</exec_depend>
   <exec_depend>drive_plant</exec_depend>
   <exec_depend>drive_control</exec_depend>
   <exec_depend>drive_estimators</exec_depend>
@@ -18,6 +19,10 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-rosbags</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

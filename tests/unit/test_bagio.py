@@ -234,6 +234,9 @@ def test_description_from_custom_data_when_topic_not_loaded(full_bag):
     assert topics.topic_name("phase_currents") in rec.topics  # listed, not loaded
     with pytest.raises(BagError, match="not loaded"):
         rec.topic("phase_currents")
+    nothing = bagio.read_bag(full_bag, topics=[])
+    assert not any(nothing.has(k) for k in DATA_KEYS)
+    assert nothing.description == DESCRIPTION and len(nothing.topics) == len(topics.TOPICS)
 
 
 def test_independent_reader_mcap_ros2(full_bag):
@@ -707,3 +710,48 @@ def test_read_csv_errors(tmp_path):
     (tmp_path / "badside.yaml").write_text("machine: dc\nparameters: {R: -1}\n")
     with pytest.raises(ParameterError, match="parameters.R"):
         bagio.read_csv(p)
+
+
+# -- helpers the recorder and replay use -------------------------------------------------
+
+def test_read_description(full_bag, tmp_path):
+    assert bagio.read_description(full_bag) == DESCRIPTION
+    with pytest.raises(BagError, match="does not exist"):
+        bagio.read_description(tmp_path / "nope")
+    with bagio.BagWriter(tmp_path / "nd", None) as w:
+        w.write("clock", 1, {})
+    assert bagio.read_description(tmp_path / "nd") == {}
+
+
+def test_iter_raw(full_bag, long_bag, tmp_path):
+    names = [topics.topic_name("shaft"), "clock", "/rig/plant/temperature/nowhere"]
+    it = bagio.iter_raw(full_bag, names)
+    items = list(it)
+    assert {n for n, _t, _r in items} == {"/rig/plant/shaft", "/clock"}
+    assert len(items) == 2 * N_SAMPLES
+    ts = [t for _n, t, _r in items]
+    assert ts == sorted(ts)
+    name, t, raw = next(x for x in items if x[0] == "/rig/plant/shaft")
+    assert bagio.deserialize(bagio.JOINT_STATE, raw) == (t, expected_values("shaft", 0))
+    assert len(list(bagio.iter_raw(full_bag))) == sum(bagio.read_bag(full_bag).topics.values())
+    with pytest.raises(BagError, match="does not exist"):  # at the call, not at next()
+        bagio.iter_raw(tmp_path / "nope", names)
+    bag = _truncated_copy(long_bag, tmp_path / "t", 0.5)
+    with pytest.warns(bagio.BagWarning, match="truncated"):
+        salvaged = list(bagio.iter_raw(bag, ["phase_currents"]))
+    assert 0 < len(salvaged) < 30_000
+    assert [bagio.deserialize(bagio.VECTOR3_STAMPED, r)[1]["x"] for _n, _t, r in salvaged] == \
+        list(map(float, range(len(salvaged))))
+
+
+def test_set_custom_data(tmp_path):
+    w = bagio.BagWriter(tmp_path / "cd", {"seed": 1})
+    w.set_custom_data("rig.recording", "complete: true\n")
+    with pytest.raises(BagError, match="must be str"):
+        w.set_custom_data("rig.x", 3)
+    w.close()
+    with pytest.raises(BagError, match="closed"):
+        w.set_custom_data("rig.recording", "late")
+    rec = bagio.read_bag(tmp_path / "cd")
+    assert rec.custom_data["rig.recording"] == "complete: true\n"
+    assert rec.description == {"seed": 1}

@@ -61,7 +61,8 @@ from drive_core.machines import MachineSpec, machine_from_mapping
 
 __all__ = [
     "BagWarning", "serialize", "deserialize", "serializer", "typestore", "BagWriter",
-    "install_signal_close", "TopicData", "Recording", "read_bag", "read_csv", "inspect_bag",
+    "install_signal_close", "TopicData", "Recording", "read_bag", "read_description",
+    "iter_raw", "read_csv", "inspect_bag",
     "SignalDiff", "CompareReport", "compare_recordings", "description_yaml",
     "CSV_COLUMNS", "DESCRIPTION_KEY", "NAMESPACE_KEY", "FIELDS",
 ]
@@ -125,10 +126,6 @@ def typestore():
     from rosbags.typesys import Stores, get_typestore
 
     return get_typestore(Stores.ROS2_JAZZY)
-
-
-def _split_ns(t_ns) -> tuple[int, int]:
-    return divmod(int(t_ns), _NS)
 
 
 def _stamp_ns(stamp) -> int:
@@ -712,6 +709,8 @@ class BagWriter:
         from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 
         self.path = Path(path)
+        if not isinstance(namespace, str) or not namespace.startswith("/"):
+            raise BagError(f"bag {self.path}: namespace must start with '/', got {namespace!r}")
         if self.path.exists() or self.path.is_symlink():
             raise BagError(f"bag {self.path} already exists; choose a new output path "
                            f"(the rig never overwrites a recording)")
@@ -791,6 +790,15 @@ class BagWriter:
         self.write_raw(t.name(self.namespace), t.msg_type, t_ns,
                        serialize(key, t_ns, values, frame_id))
 
+    def set_custom_data(self, key: str, value: str) -> None:
+        """Set ``metadata.yaml`` ``custom_data[key] = value`` (written by :meth:`close`)."""
+        if self._writer is None:
+            raise BagError(f"bag {self.path} is closed; cannot set custom_data {key!r}")
+        if not isinstance(key, str) or not isinstance(value, str):
+            raise BagError(f"bag {self.path}: custom_data key and value must be str, got "
+                           f"{type(key).__name__} -> {type(value).__name__}")
+        self._writer.set_custom_data(key, value)
+
     # -- closing -----------------------------------------------------------------------
     @property
     def closed(self) -> bool:
@@ -848,9 +856,10 @@ def install_signal_close(writer: BagWriter,
     arriving in the middle of a write or of ``close()`` is handled when that finishes, so
     the file is never left half-written.
 
-    Call it from the main thread, *before* ``rclpy.init()``: rclpy's C-level handlers
-    chain to the handler they find, whereas a handler installed outside Python (rclpy's,
-    seen as ``None`` by :func:`signal.getsignal`) cannot be chained from here.
+    Call it from the main thread. With the Jazzy rclpy wheels it works installed before
+    or after ``rclpy.init()`` (measured: SIGINT during ``rclpy.spin`` closes the bag, then
+    ``KeyboardInterrupt`` leaves ``spin``). A previous handler installed outside Python
+    (seen as ``None`` by :func:`signal.getsignal`) cannot be chained from here.
 
     Returns
     -------
@@ -1227,28 +1236,15 @@ def _load_metadata(p: Path) -> dict:
         raise BagError(f"bag {p}: metadata.yaml is not readable ({exc})") from None
 
 
-def _wanted_names(all_names: dict[str, str], namespace: str, topics_arg, require) -> tuple[set[str] | None, list[str]]:
-    """Resolve the topics to load and check the required ones.
-
-    Returns (names to load or None = all, missing required names).
-    """
-    probe = Recording(Path("."), "bag", {}, {n: 1 for n in all_names}, all_names, {}, namespace)
-    missing = []
-    req_names = []
-    for r in require:
-        n = probe.name_of(r)
-        if n is None:
-            missing.append(probe._expected_name(r))
-        else:
-            req_names.append(n)
+def _wanted_names(all_types: dict[str, str], namespace: str, topics_arg,
+                  require) -> set[str] | None:
+    """Names of the topics to load (None = all): ``topics_arg`` plus the required ones."""
     if topics_arg is None:
-        return None, missing
-    names = set(req_names)
-    for k in topics_arg:
-        n = probe.name_of(k)
-        if n is not None:
-            names.add(n)
-    return names, missing
+        return None
+    probe = Recording(Path("."), "bag", {}, {n: 1 for n in all_types}, all_types, {}, namespace)
+    names = {probe.name_of(k) for k in [*topics_arg, *require]}
+    names.discard(None)
+    return names
 
 
 def _detect_namespace(names: Iterable[str], custom: Mapping[str, str], namespace: str | None) -> str:
@@ -1317,6 +1313,82 @@ class _StorageError(Exception):
     """rosbags could not read the storage file (truncated, corrupt)."""
 
 
+def read_description(path: str | os.PathLike) -> dict:
+    """The experiment description of a bag (``{}`` if it has none), without reading the data.
+
+    Taken from ``metadata.yaml`` ``custom_data["rig.description"]``, else from the
+    description topic.
+
+    Raises
+    ------
+    BagError
+        As :func:`read_bag` (missing path, not a bag, unreadable).
+    """
+    p, has_meta = _resolve_bag_dir(path, recover=True)
+    if has_meta:
+        custom = _load_metadata(p).get("custom_data") or {}
+        if custom.get(DESCRIPTION_KEY):
+            notes: list[str] = []
+            desc = _parse_description(custom[DESCRIPTION_KEY], "custom_data", notes)
+            if not notes:
+                return desc
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BagWarning)
+        return read_bag(p, topics=["description"]).description
+
+
+def iter_raw(path: str | os.PathLike, names: Sequence[str] | None = None):
+    """Iterate ``(topic_name, log_time_ns, raw_cdr)`` of a bag in log-time order.
+
+    The bag is opened and checked before this returns (a :class:`BagError` comes at the
+    call, not at the first ``next()``); the iterator reads lazily and closes the bag when
+    exhausted. ``names`` are topic names or :mod:`drive_core.topics` keys; those absent
+    from the bag are skipped (``None``: every topic). A truncated or unclosed bag is
+    salvaged as :func:`read_bag` does, with a :class:`BagWarning`.
+    """
+    from rosbags.highlevel import AnyReader
+
+    p, has_meta = _resolve_bag_dir(path, recover=True)
+    storage_errors = _rosbags_errors()
+    reader = None
+    if has_meta:
+        try:
+            reader = AnyReader([p], default_typestore=typestore())
+            reader.open()
+        except storage_errors as exc:
+            reader = None
+            problem = _err_text(exc)
+    else:
+        problem = "no metadata.yaml: the recording was not closed"
+    if reader is not None:
+        types = {c.topic: c.msgtype for c in reader.connections}
+        custom = dict(getattr(getattr(reader.readers[0].storage, "metadata", None), "custom",
+                              None) or {})
+        wanted = _wanted_names(types, _detect_namespace(types, custom, None), names, ())
+        conns = [c for c in reader.connections if wanted is None or c.topic in wanted]
+
+        def gen_rosbags():
+            try:
+                for conn, t, raw in (reader.messages(connections=conns) if conns else ()):
+                    yield conn.topic, t, raw
+            except storage_errors as exc:
+                raise BagError(f"bag {p} is truncated or corrupt: {_err_text(exc)}") from None
+            finally:
+                try:
+                    reader.close()
+                except Exception:
+                    pass
+
+        return gen_rosbags()
+    sv = _salvage(p)
+    warnings.warn(f"bag {p}: {problem}; {sv.note}", BagWarning, stacklevel=2)
+    wanted = _wanted_names(sv.types, _detect_namespace(sv.types, sv.custom, None), names, ())
+    items = [(t, name, raw) for name, (_m, lts, raws) in sv.per_name.items()
+             if wanted is None or name in wanted for t, raw in zip(lts, raws)]
+    items.sort(key=lambda x: x[0])
+    return ((name, t, raw) for t, name, raw in items)
+
+
 def _read_rosbags(p: Path, topics_arg, require, namespace) -> Recording:
     from rosbags.highlevel import AnyReader
 
@@ -1336,13 +1408,14 @@ def _read_rosbags(p: Path, topics_arg, require, namespace) -> Recording:
         custom = dict(getattr(meta, "custom", None) or {})
         ns = _detect_namespace(types, custom, namespace)
         _check_required(p, counts, types, ns, require)
-        wanted, _ = _wanted_names(types, ns, topics_arg, require)
+        wanted = _wanted_names(types, ns, topics_arg, require)
         decodable = {n for n, t in types.items() if t in _PARSERS}
         load = decodable if wanted is None else (wanted & decodable)
         conns = [c for c in reader.connections if c.topic in load]
         per: dict[str, tuple[list[int], list]] = {n: ([], []) for n in load}
         try:
-            for conn, t, raw in reader.messages(connections=conns):
+            # (an empty connection list would mean "all" to rosbags)
+            for conn, t, raw in (reader.messages(connections=conns) if conns else ()):
                 lt, rs = per[conn.topic]
                 lt.append(t)
                 rs.append(raw)
@@ -1443,8 +1516,7 @@ def _scan_records(buf: bytes, pos: int, end: int, scan: _Scan, top: bool) -> int
     """Parse records in ``buf[pos:end]``; return the position where parsing stopped."""
     while pos < end:
         if pos + 9 > end:
-            if top or not scan.problem:
-                scan.problem = scan.problem or f"truncated record header at byte {pos}"
+            scan.problem = scan.problem or f"truncated record header at byte {pos}"
             return pos
         op = buf[pos]
         (length,) = struct.unpack_from("<Q", buf, pos + 1)
@@ -1471,6 +1543,8 @@ def _scan_records(buf: bytes, pos: int, end: int, scan: _Scan, top: bool) -> int
                 enc, q = _str_at(buf, q)
                 scan.channels[cid] = (sid, topic, enc)
             elif op == 0x05:
+                if length < 22:
+                    raise struct.error(f"message record of {length} bytes")
                 cid, _seq, log_time, _pub = struct.unpack_from("<HIQQ", buf, body)
                 scan.messages.append((cid, log_time, bytes(buf[body + 22: body + length])))
             elif op == 0x06 and top:
@@ -1526,13 +1600,18 @@ def _scan_chunk(buf: bytes, body: int, end: int, scan: _Scan, partial: bool) -> 
 
 
 def _scan_mcap(path: Path) -> _Scan:
+    import mmap
+
     scan = _Scan()
-    buf = path.read_bytes()
-    scan.size = len(buf)
-    if len(buf) < 8 or buf[:8] != _MAGIC:
-        scan.problem = "not an MCAP file (bad magic)" if len(buf) >= 8 else "empty or cut before the MCAP magic"
+    scan.size = path.stat().st_size
+    if scan.size < 8:
+        scan.problem = "empty or cut before the MCAP magic"
         return scan
-    _scan_records(buf, 8, len(buf), scan, top=True)
+    with path.open("rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as buf:
+        if buf[:8] != _MAGIC:
+            scan.problem = "not an MCAP file (bad magic)"
+            return scan
+        _scan_records(buf, 8, len(buf), scan, top=True)
     return scan
 
 
@@ -1555,95 +1634,103 @@ def _salvage_typestore(scan: _Scan):
     return ts2
 
 
-def _read_salvage(p: Path, topics_arg, require, namespace, notes: list[str]) -> Recording:
+@dataclasses.dataclass
+class _Salvaged:
+    """Messages recovered from a bag's MCAP file(s) and what was lost."""
+
+    per_name: dict[str, tuple[str, list[int], list[bytes]]]  # name -> (type, log times, raws)
+    types: dict[str, str]
+    counts: dict[str, int]
+    custom: dict[str, str]
+    typestore: Any
+    note: str
+
+
+def _salvage(p: Path) -> _Salvaged:
+    """Scan a bag's MCAP file(s) tolerantly; BagError if nothing is recoverable."""
     meta = _load_metadata(p) if (p / "metadata.yaml").exists() else {}
     files = [p / f for f in meta.get("relative_file_paths", [])] or sorted(p.glob("*.mcap"))
     files = [f for f in files if f.suffix == ".mcap"]
     if not files:
         raise BagError(f"bag {p} is truncated or corrupt and has no .mcap file to salvage")
-    expected_counts = {t["topic_metadata"]["name"]: int(t.get("message_count", 0))
-                       for t in meta.get("topics_with_message_count", []) or []}
-    expected_types = {t["topic_metadata"]["name"]: t["topic_metadata"]["type"]
-                      for t in meta.get("topics_with_message_count", []) or []}
-    custom = dict(meta.get("custom_data") or {})
+    topic_meta = meta.get("topics_with_message_count", []) or []
+    expected_counts = {t["topic_metadata"]["name"]: int(t.get("message_count", 0)) for t in topic_meta}
+    expected_types = {t["topic_metadata"]["name"]: t["topic_metadata"]["type"] for t in topic_meta}
 
     per_name: dict[str, tuple[str, list[int], list[bytes]]] = {}
     problems = []
-    any_complete = True
+    all_complete = True
     ts = None
     for f in files:
         if not f.exists():
             problems.append(f"{f.name} is missing")
-            any_complete = False
+            all_complete = False
             continue
         scan = _scan_mcap(f)
-        if not scan.complete:
-            any_complete = False
+        all_complete = all_complete and scan.complete
         if scan.problem:
             problems.append(f"{f.name} ({scan.size} bytes): {scan.problem}")
         elif not scan.complete:
             problems.append(f"{f.name} ({scan.size} bytes): ends without footer")
         ts = _salvage_typestore(scan)
+
+        def type_of(sid: int, name: str) -> str:
+            schema = scan.schemas.get(sid)
+            return schema[0] if schema else expected_types.get(name, "")
+
+        for sid, name, _enc in scan.channels.values():
+            per_name.setdefault(name, (type_of(sid, name), [], []))
         for cid, log_time, data in scan.messages:
             ch = scan.channels.get(cid)
-            if ch is None:
-                continue
-            sid, topic_name_, _enc = ch
-            schema = scan.schemas.get(sid)
-            mtype = schema[0] if schema else expected_types.get(topic_name_, "")
-            entry = per_name.setdefault(topic_name_, (mtype, [], []))
-            entry[1].append(log_time)
-            entry[2].append(data)
-        for cid, (sid, topic_name_, _enc) in scan.channels.items():
-            schema = scan.schemas.get(sid)
-            per_name.setdefault(topic_name_, (schema[0] if schema else
-                                              expected_types.get(topic_name_, ""), [], []))
-    if ts is None:
-        ts = typestore()
+            if ch is not None:
+                entry = per_name[ch[1]]
+                entry[1].append(log_time)
+                entry[2].append(data)
     types = {n: e[0] for n, e in per_name.items()}
+    counts = {n: len(e[1]) for n, e in per_name.items()}
     for n, t in expected_types.items():
         types.setdefault(n, t)
-    counts = {n: len(e[1]) for n, e in per_name.items()}
-    for n in expected_types:
         counts.setdefault(n, 0)
     recovered = sum(counts.values())
     if recovered == 0:
         raise BagError(f"bag {p} is truncated or corrupt and nothing could be recovered: "
                        f"{'; '.join(problems) or 'no messages'}")
-
-    ns = _detect_namespace(types, custom, namespace)
-    _check_required(p, counts, types, ns, require)
-    wanted, _ = _wanted_names(types, ns, topics_arg, require)
-    errors: list[str] = []
-    data: dict[str, TopicData] = {}
-    for n, (mtype, lts, raws) in per_name.items():
-        if mtype not in _PARSERS or (wanted is not None and n not in wanted):
-            continue
-        order = np.argsort(np.asarray(lts, dtype=np.int64), kind="stable")
-        lts_sorted = [lts[i] for i in order]
-        raws_sorted = [raws[i] for i in order]
-        data[n] = _decode_topic(n, mtype, lts_sorted, raws_sorted, ts.deserialize_cdr, ns, errors)
-
     expected_total = sum(expected_counts.values()) if expected_counts else None
-    last_t = max((int(lt[-1]) for _m, lt, _r in per_name.values() if lt), default=0)
-    if any_complete and not problems and expected_total in (None, recovered):
-        notes.append(f"recovered all {recovered} messages")
+    last_t = max((max(lt) for _m, lt, _r in per_name.values() if lt), default=0)
+    if all_complete and not problems and expected_total in (None, recovered):
+        note = f"recovered all {recovered} messages"
     else:
-        what = "truncated" if not any_complete else "corrupt"
+        what = "truncated" if not all_complete else "corrupt"
         head = f"storage is {what}: {'; '.join(problems)}" if problems else f"storage is {what}"
         if expected_total is not None:
             losses = [f"{n} {expected_counts[n] - counts.get(n, 0)} of {expected_counts[n]}"
                       for n in sorted(expected_counts) if counts.get(n, 0) < expected_counts[n]]
-            notes.append(f"{head}; recovered {recovered} of {expected_total} messages "
-                         f"(up to log time {last_t / 1e9:.9g} s); lost: "
-                         f"{', '.join(losses) or 'none'}")
+            note = (f"{head}; recovered {recovered} of {expected_total} messages "
+                    f"(up to log time {last_t / 1e9:.9g} s); lost: {', '.join(losses) or 'none'}")
         else:
-            notes.append(f"{head}; recovered {recovered} messages up to log time "
-                         f"{last_t / 1e9:.9g} s; what came after is lost (count unknown: "
-                         f"no metadata.yaml)")
+            note = (f"{head}; recovered {recovered} messages up to log time {last_t / 1e9:.9g} s; "
+                    f"what came after is lost (count unknown: no metadata.yaml)")
+    return _Salvaged(per_name, types, counts, dict(meta.get("custom_data") or {}),
+                     ts or typestore(), note)
+
+
+def _read_salvage(p: Path, topics_arg, require, namespace, notes: list[str]) -> Recording:
+    sv = _salvage(p)
+    ns = _detect_namespace(sv.types, sv.custom, namespace)
+    _check_required(p, sv.counts, sv.types, ns, require)
+    wanted = _wanted_names(sv.types, ns, topics_arg, require)
+    errors: list[str] = []
+    data: dict[str, TopicData] = {}
+    for n, (mtype, lts, raws) in sv.per_name.items():
+        if mtype not in _PARSERS or (wanted is not None and n not in wanted):
+            continue
+        order = np.argsort(np.asarray(lts, dtype=np.int64), kind="stable")
+        data[n] = _decode_topic(n, mtype, [lts[i] for i in order], [raws[i] for i in order],
+                                sv.typestore.deserialize_cdr, ns, errors)
+    notes.append(sv.note)
     notes.extend(errors)
-    description = _description_from(p, data, custom, ns, notes)
-    return Recording(p, "bag", data, counts, types, description, ns, notes, custom)
+    description = _description_from(p, data, sv.custom, ns, notes)
+    return Recording(p, "bag", data, sv.counts, sv.types, description, ns, notes, sv.custom)
 
 
 # ---------------------------------------------------------------------------------------
@@ -1816,8 +1903,8 @@ def inspect_bag(path: str | os.PathLike) -> str:
                      f"{sum(rec.topics.values())} messages")
     d = rec.description
     if d:
-        if "machine" in d:
-            lines.append(f"machine:   {_describe_machine(d['machine'])}")
+        lines.append(f"machine:   {_describe_machine(d['machine'])}" if "machine" in d
+                     else "machine:   (not in the description)")
         if "scenario" in d:
             lines.append(f"scenario:  {_describe_scenario(d['scenario'])}")
         extra = [f"{k}: {d[k]}" for k in ("seed", "version") if k in d]

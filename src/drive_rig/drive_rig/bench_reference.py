@@ -109,6 +109,27 @@ def _make_executor(name: str, context):
     raise ValueError(f"executor must be one of {EXECUTORS}, got {name!r}")
 
 
+def spin_until_shutdown(ex, context, chunk_s: float = 1.0) -> None:
+    """Spin ``ex`` until ``context`` is shut down (e.g. by rclpy's SIGINT handler).
+
+    Not ``ex.spin()``: with the EventsExecutor of these wheels (ros-jazzy-rclpy 7.1.6,
+    rclpy 7.1.5), ``spin()`` and
+    ``spin_until_future_complete(f)`` without a timeout busy-loop at 100 % CPU and run
+    no callback at all (measured; any finite timeout works). So: spin in finite chunks
+    on a future that never completes.
+    """
+    from rclpy.executors import Executor  # EventsExecutor is a pybind11 class, not one
+
+    if isinstance(ex, Executor):  # the Python executors: spin() is fine and cheapest
+        ex.spin()
+        return
+    from rclpy.task import Future
+
+    never = Future()
+    while context.ok():
+        ex.spin_until_future_complete(never, timeout_sec=chunk_s)
+
+
 def run_pong(executor: str = "events", msg: str = "Vector3Stamped") -> int:
     """The echo node: every message on /bench/ping is published unchanged on /bench/pong.
 
@@ -130,7 +151,7 @@ def run_pong(executor: str = "events", msg: str = "Vector3Stamped") -> int:
         ex = _make_executor(executor, context)
         ex.add_node(node)
         try:
-            ex.spin()
+            spin_until_shutdown(ex, context)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
     finally:

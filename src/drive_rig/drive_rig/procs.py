@@ -302,15 +302,27 @@ def _shm_holders(shm_dir: Path) -> tuple[set[str], set[tuple[int, int]]]:
     return paths, inodes
 
 
-def cleanup_fastdds_shm(shm_dir: str | os.PathLike = "/dev/shm", min_age_s: float = 2.0) -> list[str]:
+def _shm_family(name: str) -> str:
+    """'sem.fastrtps_port7000_mutex', 'fastrtps_port7000_el' -> 'fastrtps_port7000'."""
+    name = name.removeprefix("sem.")
+    for suffix in ("_mutex", "_el"):
+        name = name.removesuffix(suffix)
+    return name
+
+
+def cleanup_fastdds_shm(
+    shm_dir: str | os.PathLike = "/dev/shm", min_age_s: float = 2.0, dry_run: bool = False
+) -> list[str]:
     """Remove stale Fast DDS shared-memory files; return the removed paths.
 
     Candidates are ``fastrtps_*`` and ``sem.fastrtps_*`` in ``shm_dir`` owned by this
     user and older than ``min_age_s`` (a file that a starting participant has created
     but not yet mapped is not taken for stale). A candidate is removed only if no
-    process has it mapped (``/proc/*/maps``) or open (``/proc/*/fd``). Processes whose
-    ``/proc`` entries this user cannot read belong to other users; they are assumed
-    not to hold this user's files (as root, every process is read).
+    process has it, or another file of its family (a segment or port with its ``_el``
+    lock file and ``sem.*_mutex`` semaphore), mapped (``/proc/*/maps``) or open
+    (``/proc/*/fd``). Processes whose ``/proc`` entries this user cannot read belong to
+    other users; they are assumed not to hold this user's files (as root, every process
+    is read). ``dry_run``: only return what would be removed.
     """
     shm = Path(shm_dir)
     if not shm.is_dir():
@@ -331,9 +343,27 @@ def cleanup_fastdds_shm(shm_dir: str | os.PathLike = "/dev/shm", min_age_s: floa
     if not candidates:
         return []
     held_paths, held_inodes = _shm_holders(shm)
+    # A port's named semaphore (sem.fastrtps_portN_mutex) is opened only while in use,
+    # so it shows in no process's maps: judge each family (segment or port, its _el lock
+    # file, its semaphore) as a whole, by every file of it in shm_dir.
+    held_families = set()
+    for entry in os.scandir(shm):
+        if not (entry.name.startswith("fastrtps_") or entry.name.startswith("sem.fastrtps_")):
+            continue
+        try:
+            st = entry.stat(follow_symlinks=False)
+        except OSError:
+            continue
+        if entry.path in held_paths or (st.st_dev, st.st_ino) in held_inodes:
+            held_families.add(_shm_family(entry.name))
+        elif st.st_uid != uid or now - st.st_mtime < min_age_s:
+            held_families.add(_shm_family(entry.name))  # not ours to judge, or too young
     removed = []
     for path, st in candidates:
-        if path in held_paths or (st.st_dev, st.st_ino) in held_inodes:
+        if _shm_family(os.path.basename(path)) in held_families:
+            continue
+        if dry_run:
+            removed.append(path)
             continue
         try:
             os.unlink(path)
