@@ -352,14 +352,14 @@ def rclpy_pingpong_rate(
             ping.wait(timeout=budget)
         except subprocess.TimeoutExpired:
             raise RuntimeError(
-                f"pinger did not finish within {budget:.0f} s\n"
+                f"pinger did not finish within {budget:.0f} s (logs in {logs})\n"
                 f"--- ping log ---\n{procs.read_log_tail(ping)}\n"
                 f"--- pong log ---\n{procs.read_log_tail(pong)}"
             ) from None
         pong_stop = procs.stop_process(pong, timeout=5.0)
         if ping.returncode != 0 or not result_path.exists():
             raise RuntimeError(
-                f"pinger failed (exit {ping.returncode})\n"
+                f"pinger failed (exit {ping.returncode}; logs in {logs})\n"
                 f"--- ping log ---\n{procs.read_log_tail(ping)}\n"
                 f"--- pong log ---\n{procs.read_log_tail(pong)}"
             )
