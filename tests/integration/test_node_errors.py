@@ -42,7 +42,9 @@ def _one_line_error(args: list[str], log: Path) -> str:
     rc, out = _run_rig(args, log)
     assert "Traceback" not in out, f"rig {' '.join(args)} printed a traceback:\n{out}"
     assert rc == 2, f"rig {' '.join(args)}: exit code {rc}, expected 2:\n{out}"
-    lines = [ln for ln in out.splitlines() if ln.strip()]
+    # rcl itself logs "[ERROR] [...] [rcl]: Failed to parse global arguments" before
+    # returning the error the node then reports in its own words
+    lines = [ln for ln in out.splitlines() if ln.strip() and "] [rcl]: " not in ln]
     assert len(lines) == 1, f"rig {' '.join(args)}: expected one line, got {len(lines)}:\n{out}"
     assert "error" in lines[0].lower(), out
     return lines[0]
@@ -91,9 +93,6 @@ def test_bad_input_gives_one_line_error(case, tmp_path):
         assert s in line, f"{case}: error line does not name {s!r}: {line}"
 
 
-@pytest.mark.xfail(reason="drive_ros/main.py calls rclpy.init() outside its RigError handling: "
-                          "an unparseable --ros-args value ends in an RCLError traceback, exit 1",
-                   strict=False)
 def test_unparseable_ros_args_value_gives_one_line_error(tmp_path):
     # an unquoted YAML mapping is not a valid parameter value for rcl
     args = ["node", "drive_plant", "dc_plant", "--ros-args", "-p",

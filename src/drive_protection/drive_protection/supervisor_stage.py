@@ -68,7 +68,7 @@ class SupervisorStage(Stage):
     def _outputs(self, t_ns: int, out, force_status: bool = False) -> dict:
         outputs = {"protection_limits": {"x": out.i_limit, "y": 1.0 if out.enable else 0.0,
                                          "z": out.meter_fraction}}
-        status = (out.level, out.message)
+        status = (out.level, out.tripped_by)  # not the message: it carries the changing meter level
         if force_status or status != self.last_status or t_ns >= self.next_status_ns:
             self.last_status = status
             self.next_status_ns = t_ns + self.status_period_ns

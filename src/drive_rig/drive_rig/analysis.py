@@ -48,7 +48,7 @@ def _seed002(scenario, rec, t, w, cfg, out):
     gains = None
     if cfg["kind"] == "closed":
         ctrl = scenario.nodes["controller"]
-        gains = ctrl.stage_class()(ctrl.config).core.gains_mapping()
+        gains = ctrl.stage_class()(ctrl.config).core.gains
     num, den = seed002_transfer_function(spec.parameters, cfg["kind"], gains)
     pred = transfer_function_metrics(num, den, t_end=max(1.0, scenario.duration),
                                      amplitude=cfg["input"],

@@ -26,7 +26,12 @@ def run(make_node, args=None, executor: str = "events") -> int:
     def _handler(signum, frame):
         stop["flag"] = True
 
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # rcl's RCLError: an unparseable --ros-args value
+        text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        print(f"error: bad --ros-args: {text}", file=sys.stderr)
+        return 2
     old = {s: signal.signal(s, _handler) for s in (signal.SIGINT, signal.SIGTERM)}
     node = None
     code = 0

@@ -1,0 +1,631 @@
+"""DC machine controllers: speed/current cascade, the seed's PID speed loop, open loop.
+
+Three controllers share one interface, ``step(inp: ControlInputs) -> ControlOutput`` plus
+``reset()``, and :func:`make_controller` selects one by name (``"cascade"``, ``"pid"``,
+``"open_loop"``), so a node or the composed runner chooses by configuration.
+
+Machine model (seed 002, eqs. (1)-(2), nominal parameters :class:`DCMachineParams`):
+
+.. math::
+
+    v_a = R i_a + L \\frac{di_a}{dt} + K_e \\omega_m, \\qquad
+    J \\frac{d\\omega_m}{dt} = K_t i_a - B \\omega_m - T_{fric} - T_L
+
+Cascade (:class:`DCCascadeController`)
+--------------------------------------
+Outer speed PI: :math:`i_{ref} = \\mathrm{PI}_\\omega(\\omega_{ref} - \\omega_m)` limited to
+:math:`\\pm i_{max}` (the protection's current limit, per step). Inner current PI:
+:math:`v_{ref} = \\mathrm{PI}_i(i_{ref} - i_a) + K_e\\,\\omega_m` (back-EMF feed-forward,
+optional) limited to :math:`\\pm V_{dc}`. Both PIs use back-calculation anti-windup from the
+saturated value (:mod:`drive_control.pi`); in addition the speed integrator is frozen
+while the voltage is saturated in the direction the speed error pushes (the current loop
+then cannot deliver the requested current, so integrating would only wind up).
+
+Gains (:meth:`CascadeGains.design`):
+
+* current loop, pole-zero cancellation (IMC): :math:`K_{p,i} = L\\omega_c`,
+  :math:`K_{i,i} = R\\omega_c`. The PI zero :math:`R/L` cancels the armature pole; with the
+  back-EMF fed forward the loop is :math:`\\omega_c/s` and the closed current loop is
+  :math:`\\omega_c/(s + \\omega_c)`. Default :math:`\\omega_c = 2\\pi\\,300` rad/s (at
+  :math:`T_s = 100\\,\\mu s`, :math:`\\omega_c T_s = 0.19`, well inside the discrete range).
+* speed loop, pole placement at a bandwidth :math:`\\omega_s` (default :math:`\\omega_c/10`,
+  so the current loop is seen as unity): the closed loop
+  :math:`J s^2 + (B + K_t K_{p,\\omega}) s + K_t K_{i,\\omega}` gets a critically damped
+  double pole at :math:`-\\omega_s`: :math:`K_{p,\\omega} = (2J\\omega_s - B)/K_t`,
+  :math:`K_{i,\\omega} = J\\omega_s^2/K_t`. This is preferred to pole-zero cancellation of
+  the mechanical pole :math:`B/J` (which would give :math:`K_{i,\\omega} = B\\omega_s/K_t`:
+  a very slow integral and load-step recovery in :math:`J/B`) and is equivalent in spirit to
+  the symmetric optimum (PI zero at :math:`\\omega_s/2`, phase margin ~76 deg neglecting the
+  current loop). The price of the PI zero is a 13.5 % overshoot (:math:`e^{-2}`) on small
+  reference steps; large steps are shaped by the current limit.
+
+The seed's PID speed loop (:class:`DCPIDSpeedController`)
+---------------------------------------------------------
+Seed 002 closes the speed loop with a PID on eq. (3) directly to the armature voltage and
+claims rise ~0.025 s, settling ~0.05 s and overshoot ~5 %. See :func:`seed_pid_gains` for
+the design and what is reached.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping, NamedTuple
+
+from drive_core.errors import InputError, ParameterError
+from drive_core.machines import DCMachineParams, MachineSpec
+
+from .pi import PI, PID
+
+__all__ = [
+    "CascadeGains", "ControlInputs", "ControlOutput", "DCCascadeController",
+    "OpenLoopController", "OpenLoopVoltage", "PIDGains", "SeedPIDDesign",
+    "DCPIDSpeedController", "seed_pid_gains", "pid_closed_loop_tf", "make_controller", "CONTROLLER_KINDS",
+]
+
+_NAN = math.nan
+
+
+def _number(name: str, value: Any, rule: str = "any") -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(f"{name}: must be a number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ParameterError(f"{name}: must be finite, got {value!r}")
+    if rule == ">0" and not value > 0.0:
+        raise ParameterError(f"{name}: must be > 0, got {value!r}")
+    if rule == ">=0" and value < 0.0:
+        raise ParameterError(f"{name}: must be >= 0, got {value!r}")
+    return value
+
+
+def _check_dt(dt: Any) -> float:
+    return _number("dt", dt, ">0")
+
+
+@dataclass(frozen=True)
+class CascadeGains:
+    """Gains of the DC speed/current cascade.
+
+    Attributes
+    ----------
+    omega_c : float
+        Current-loop bandwidth [rad/s].
+    omega_s : float
+        Speed-loop bandwidth [rad/s].
+    Kp_i : float
+        Current PI proportional gain [V/A].
+    Ki_i : float
+        Current PI integral gain [V/(A s)].
+    Kp_w : float
+        Speed PI proportional gain [A s/rad].
+    Ki_w : float
+        Speed PI integral gain [A/rad].
+    back_emf_ff : bool
+        Add ``Ke_nominal * omega_m`` to the voltage reference.
+    """
+
+    omega_c: float
+    omega_s: float
+    Kp_i: float
+    Ki_i: float
+    Kp_w: float
+    Ki_w: float
+    back_emf_ff: bool = True
+
+    def __post_init__(self):
+        for name in ("omega_c", "omega_s"):
+            _number(f"CascadeGains.{name}", getattr(self, name), ">0")
+        for name in ("Kp_i", "Ki_i", "Kp_w", "Ki_w"):
+            _number(f"CascadeGains.{name}", getattr(self, name), ">=0")
+        if not isinstance(self.back_emf_ff, bool):
+            raise ParameterError(f"CascadeGains.back_emf_ff: must be true or false, got {self.back_emf_ff!r}")
+
+    @classmethod
+    def design(cls, machine: DCMachineParams, omega_c: float = 2.0 * math.pi * 300.0,
+               omega_s: float | None = None, back_emf_ff: bool = True) -> "CascadeGains":
+        """Design the cascade from the nominal machine (see the module docstring).
+
+        Parameters
+        ----------
+        machine : DCMachineParams
+            Nominal machine (R [ohm], L [H], Kt [N m/A], J [kg m^2], B [N m s/rad]).
+        omega_c : float
+            Current-loop bandwidth [rad/s], default 2 pi 300.
+        omega_s : float, optional
+            Speed-loop bandwidth [rad/s], default ``omega_c / 10``; must be < ``omega_c / 2``.
+        back_emf_ff : bool
+            Back-EMF feed-forward on (default).
+
+        Returns
+        -------
+        CascadeGains
+        """
+        if not isinstance(machine, DCMachineParams):
+            raise ParameterError(f"machine: need DCMachineParams, got {type(machine).__name__}")
+        omega_c = _number("omega_c", omega_c, ">0")
+        omega_s = omega_c / 10.0 if omega_s is None else _number("omega_s", omega_s, ">0")
+        if not omega_s < 0.5 * omega_c:
+            raise ParameterError(
+                f"omega_s: speed bandwidth {omega_s:g} rad/s must be < omega_c/2 = "
+                f"{0.5 * omega_c:g} rad/s (the cascade needs a faster inner loop)")
+        m = machine
+        Kp_w = (2.0 * m.J * omega_s - m.B) / m.Kt
+        if not Kp_w > 0.0:
+            raise ParameterError(
+                f"omega_s: {omega_s:g} rad/s is below the machine's own damping B/(2J) = "
+                f"{m.B / (2.0 * m.J):g} rad/s; choose a larger speed bandwidth")
+        return cls(omega_c=omega_c, omega_s=omega_s, Kp_i=m.L * omega_c, Ki_i=m.R * omega_c,
+                   Kp_w=Kp_w, Ki_w=m.J * omega_s * omega_s / m.Kt, back_emf_ff=bool(back_emf_ff))
+
+
+@dataclass(frozen=True)
+class ControlInputs:
+    """One period's controller inputs (measurements at ``t_k``, reference, limits).
+
+    Attributes
+    ----------
+    omega_ref : float
+        Speed reference [rad/s].
+    omega_m : float
+        Measured (encoder) shaft speed [rad/s].
+    i_a : float
+        Measured armature current [A].
+    i_max : float
+        Current limit from the protection [A], >= 0 (0 with torque disabled).
+    V_dc : float
+        DC-link voltage [V], > 0: the voltage reference is limited to +-V_dc.
+    v_cmd : float
+        Commanded voltage [V], used by the open-loop controller only (NaN otherwise).
+    """
+
+    omega_ref: float
+    omega_m: float
+    i_a: float
+    i_max: float
+    V_dc: float
+    v_cmd: float = _NAN
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """Controller output for one period.
+
+    Attributes
+    ----------
+    v_ref : float
+        Armature voltage reference [V], within +-V_dc.
+    i_ref : float
+        Armature current reference [A]; NaN for controllers without a current loop
+        (PID speed loop, open loop).
+    """
+
+    v_ref: float
+    i_ref: float
+
+
+def _is_finite_number(v: Any) -> bool:
+    return not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
+
+
+def _check_common(w_ref: float, w: float, i: float, i_max: float, v_dc: float) -> None:
+    """Finite measurements/reference, ``0 <= i_max < inf`` and ``0 < V_dc < inf``.
+
+    Raises
+    ------
+    InputError
+        Naming the first offending input.
+    """
+    try:
+        ok = (math.isfinite(w_ref) and math.isfinite(w) and math.isfinite(i)
+              and 0.0 <= i_max < math.inf and 0.0 < v_dc < math.inf)
+    except TypeError:
+        ok = False
+    if ok:
+        return
+    for name, value, unit in (("omega_ref", w_ref, "rad/s"), ("omega_m", w, "rad/s"), ("i_a", i, "A")):
+        if not _is_finite_number(value):
+            raise InputError(f"controller input {name}: must be a finite number [{unit}], got {value!r}")
+    if not (_is_finite_number(i_max) and i_max >= 0.0):
+        raise InputError(f"controller input i_max: must be finite and >= 0 [A], got {i_max!r}")
+    raise InputError(f"controller input V_dc: must be finite and > 0 [V], got {v_dc!r}")
+
+
+class DCCascadeController:
+    """Cascaded speed/current PI control of the DC machine (see module docstring).
+
+    Parameters
+    ----------
+    machine : DCMachineParams
+        Nominal model (used for the back-EMF feed-forward ``Ke``).
+    gains : CascadeGains
+        Loop gains, typically :meth:`CascadeGains.design`.
+    dt : float
+        Control period [s].
+    """
+
+    kind = "cascade"
+
+    def __init__(self, machine: DCMachineParams, gains: CascadeGains, dt: float):
+        if not isinstance(machine, DCMachineParams):
+            raise ParameterError(f"machine: need DCMachineParams, got {type(machine).__name__}")
+        if not isinstance(gains, CascadeGains):
+            raise ParameterError(f"gains: need CascadeGains, got {type(gains).__name__}")
+        self.machine = machine
+        self.gains = gains
+        self.dt = _check_dt(dt)
+        if gains.omega_c * self.dt > 1.0:
+            raise ParameterError(
+                f"omega_c: current bandwidth {gains.omega_c:g} rad/s too high for dt = "
+                f"{self.dt:g} s (need omega_c*dt <= 1)")
+        self._Ke_ff = machine.Ke if gains.back_emf_ff else 0.0
+        self.speed_pi = PI(gains.Kp_w, gains.Ki_w, name="speed PI")
+        self.current_pi = PI(gains.Kp_i, gains.Ki_i, name="current PI")
+        self.voltage_saturated = False
+
+    def reset(self) -> None:
+        """Clear both integrators."""
+        self.speed_pi.reset()
+        self.current_pi.reset()
+        self.voltage_saturated = False
+
+    def step(self, inp: ControlInputs) -> ControlOutput:
+        """One control period: compute both loops, then update them with the saturated values.
+
+        Parameters
+        ----------
+        inp : ControlInputs
+            Measurements, reference and limits for this period.
+
+        Returns
+        -------
+        ControlOutput
+            ``v_ref`` in [-V_dc, V_dc] [V], ``i_ref`` in [-i_max, i_max] [A].
+
+        Raises
+        ------
+        InputError
+            A non-finite measurement or reference, ``i_max < 0`` or ``V_dc <= 0`` (named).
+        """
+        return self.step_values(inp.omega_ref, inp.omega_m, inp.i_a, inp.i_max, inp.V_dc)
+
+    def step_values(self, omega_ref: float, omega_m: float, i_a: float, i_max: float,
+                    V_dc: float) -> ControlOutput:
+        """:meth:`step` with the inputs as arguments (no :class:`ControlInputs` to build)."""
+        _check_common(omega_ref, omega_m, i_a, i_max, V_dc)
+        dt = self.dt
+        spi = self.speed_pi
+        cpi = self.current_pi
+
+        e_w = omega_ref - omega_m
+        i_ref = spi.compute_output(e_w, -i_max, i_max)
+
+        e_i = i_ref - i_a
+        ff = self._Ke_ff * omega_m
+        u = cpi.compute_output(e_i, -V_dc - ff, V_dc - ff)
+        v_ref = u + ff
+        cpi.update(dt, e_i, u)
+
+        u_unsat = cpi.last_unsaturated
+        sat_hi = u_unsat > u
+        sat_lo = u_unsat < u
+        self.voltage_saturated = sat_hi or sat_lo
+        freeze = (sat_hi and e_w > 0.0) or (sat_lo and e_w < 0.0)
+        spi.update(dt, e_w, i_ref, integrate=not freeze)
+        return ControlOutput(v_ref=v_ref, i_ref=i_ref)
+
+    def describe(self) -> dict[str, Any]:
+        """Gains and settings for the experiment description."""
+        return {"kind": self.kind, "dt": self.dt, **dataclasses.asdict(self.gains)}
+
+
+class OpenLoopController:
+    """Open-loop armature voltage (the seed's open-loop step, Fig. 2).
+
+    ``step(v_cmd)`` or ``step(ControlInputs(..., v_cmd=...))`` returns
+    ``v_ref = clip(v_cmd, -V_dc, V_dc)`` and ``i_ref = NaN`` (no current loop).
+
+    Parameters
+    ----------
+    V_dc : float
+        DC-link voltage [V] used when ``step`` gets a bare number (the ``ControlInputs``
+        form uses its own ``V_dc``); ``inf`` for no limit.
+    """
+
+    kind = "open_loop"
+
+    def __init__(self, V_dc: float = math.inf):
+        V_dc = float(V_dc)
+        if not V_dc > 0.0:
+            raise ParameterError(f"V_dc: must be > 0 V, got {V_dc!r}")
+        self.V_dc = V_dc
+
+    def reset(self) -> None:
+        """Stateless; present for the common interface."""
+
+    def step(self, inp: ControlInputs | float) -> ControlOutput:
+        """Clip the commanded voltage [V] to the DC link."""
+        if isinstance(inp, ControlInputs):
+            v_cmd, v_dc = inp.v_cmd, inp.V_dc
+            if not 0.0 < v_dc < math.inf:
+                raise InputError(f"controller input V_dc: must be > 0 V, got {v_dc!r}")
+        else:
+            v_cmd, v_dc = inp, self.V_dc
+        if isinstance(v_cmd, bool) or not isinstance(v_cmd, (int, float)) or not math.isfinite(v_cmd):
+            raise InputError(f"controller input v_cmd: must be a finite number [V], got {v_cmd!r}")
+        v = v_dc if v_cmd > v_dc else (-v_dc if v_cmd < -v_dc else float(v_cmd))
+        return ControlOutput(v_ref=v, i_ref=_NAN)
+
+    def step_values(self, omega_ref: float = _NAN, omega_m: float = _NAN, i_a: float = _NAN,
+                    i_max: float = _NAN, V_dc: float | None = None, v_cmd: float = _NAN) -> ControlOutput:
+        """:meth:`step` with keyword inputs; only ``v_cmd`` (and ``V_dc``) are used."""
+        if V_dc is None:
+            return self.step(v_cmd)
+        return self.step(ControlInputs(omega_ref, omega_m, i_a, i_max, V_dc, v_cmd))
+
+    def describe(self) -> dict[str, Any]:
+        return {"kind": self.kind, "V_dc": self.V_dc}
+
+
+#: Alias: the brief's name for the open-loop voltage controller.
+OpenLoopVoltage = OpenLoopController
+
+
+@dataclass(frozen=True)
+class PIDGains:
+    """Gains of the PID speed loop (speed error [rad/s] -> armature voltage [V]).
+
+    Attributes
+    ----------
+    Kp : float
+        Proportional gain [V s/rad].
+    Ki : float
+        Integral gain [V/rad].
+    Kd : float
+        Derivative gain [V s^2/rad].
+    T_f : float
+        Derivative filter time constant [s].
+    derivative_on : str
+        ``"measurement"`` (derivative of ``-omega_m``: no kick on reference steps) or
+        ``"error"`` (textbook, derivative of the error).
+    """
+
+    Kp: float
+    Ki: float
+    Kd: float
+    T_f: float
+    derivative_on: str = "measurement"
+
+    def __post_init__(self):
+        for name in ("Kp", "Ki", "Kd"):
+            _number(f"PIDGains.{name}", getattr(self, name), ">=0")
+        _number("PIDGains.T_f", self.T_f, ">=0")
+        if self.Kd > 0.0 and not self.T_f > 0.0:
+            raise ParameterError(f"PIDGains.T_f: must be > 0 s when Kd > 0, got {self.T_f!r}")
+        if self.derivative_on not in ("measurement", "error"):
+            raise ParameterError(
+                f"PIDGains.derivative_on: must be 'measurement' or 'error', got {self.derivative_on!r}")
+
+
+class SeedPIDDesign(NamedTuple):
+    """The recorded PID design for seed 002 (see :func:`seed_pid_gains`)."""
+
+    gains: PIDGains
+    rationale: str
+    #: Continuous-time figures of the design on eq. (3), seed-literal parameters:
+    #: ``rise_time`` (10-90 %) [s], ``settling_time`` (2 % band) [s], ``overshoot`` [%],
+    #: ``peak_voltage`` [V] for a step of ``step_amplitude`` [rad/s].
+    predicted: dict[str, float]
+    #: What the seed claims (Table 2, closed loop).
+    claimed: dict[str, float]
+
+
+_SEED_PID_RATIONALE = """\
+Seed 002 PID speed loop, designed on the seed's own transfer function, eq. (3), with its
+literal Table 1 parameters (machine file festo_emms_as_70_seed):
+    Omega/V_a = Kt / (J L s^2 + (J R + B L) s + (B R + Ke Kt))
+              = 0.864 / (9.2736e-7 s^2 + 5.3463e-4 s + 0.46655).
+The plant alone is fast and underdamped (poles -288 +- 648j rad/s, zeta 0.41; open-loop
+10-90 % rise ~2 ms, not the 0.09 s the seed states), so the claimed closed loop
+(rise ~25 ms, settling ~50 ms, overshoot ~5 %) is *slower* than the plant: the PID must
+impose a slow, well-damped dominant pair. Structure: parallel PID, derivative filtered
+(T_f = 0.5 ms = 5 periods at 10 kHz, well above the closed-loop bandwidth ~100 rad/s and
+below the plant's 700 rad/s), derivative on the measurement (acceleration feedback: it is
+what makes the slow dominant pair, and a reference step of 429 rad/s gives no derivative
+kick; with the derivative on the error the same response needs Kd/T_f * 429 V at t = 0,
+far beyond V_dc = 400 V, so the linear figures would be lost to saturation).
+Gains: Nelder-Mead on (log Kp, log Ki, log Kd), T_f fixed, minimising the sum of squared
+relative errors of (rise 10-90 %, settling 2 %, overshoot) against (25 ms, 50 ms, 5 %),
+computed from the exact continuous closed-loop step response (partial fractions); several
+starting points, the best kept and rounded to 3 significant figures. The three figures
+cannot all be met by one dominant pair with a small zero: at 5 % overshoot (zeta ~0.7)
+the settling/rise ratio is ~2.8, not 2, so the optimum trades rise time for settling:
+rise 20.4 ms, settling 56.8 ms, overshoot 4.8 % (dominant poles -70.6 +- 72.5j rad/s,
+zeta 0.70, wn 101 rad/s; fast pair wn ~2900 rad/s). Peak voltage for a 0 -> 429.35 rad/s
+step: 243 V (< V_dc), so the response is linear. Anti-windup: back-calculation at +-V_dc,
+tracking time Kp/Ki = 2 ms."""
+
+
+def seed_pid_gains() -> SeedPIDDesign:
+    """The recorded PID gains for the seed 002 speed loop and their design rationale.
+
+    Returns
+    -------
+    SeedPIDDesign
+        ``gains`` (Kp = 0.095 V s/rad, Ki = 46.8 V/rad, Kd = 3.82e-3 V s^2/rad,
+        T_f = 0.5 ms, derivative on the measurement), ``rationale`` (text), ``predicted``
+        and ``claimed`` figures.
+    """
+    return SeedPIDDesign(
+        gains=PIDGains(Kp=0.095, Ki=46.8, Kd=3.82e-3, T_f=5.0e-4, derivative_on="measurement"),
+        rationale=_SEED_PID_RATIONALE,
+        predicted={"rise_time": 0.0204, "settling_time": 0.0568, "overshoot": 4.82,
+                   "peak_voltage": 243.0, "step_amplitude": 429.35},
+        claimed={"rise_time": 0.025, "settling_time": 0.05, "overshoot": 5.0},
+    )
+
+
+def pid_closed_loop_tf(machine: DCMachineParams, gains: PIDGains):
+    """Continuous closed-loop speed transfer function of the PID loop on eq. (3).
+
+    Plant :math:`G = K_t / (J L s^2 + (J R + B L) s + (B R + K_e K_t))` (seed 002, eq. (3)),
+    controller :math:`C = K_p + K_i/s + K_d s/(T_f s + 1)`. With the derivative on the error
+    :math:`\Omega/\Omega^* = CG/(1 + CG)`; with the derivative on the measurement the
+    reference only goes through the PI part: :math:`\Omega/\Omega^* = C_{PI}G/(1 + CG)`
+    (same poles, fewer zeros). Linear: no voltage limit, no Coulomb friction.
+
+    Parameters
+    ----------
+    machine : DCMachineParams
+    gains : PIDGains
+
+    Returns
+    -------
+    num, den : numpy.ndarray
+        Coefficients in ``s``, highest power first.
+    """
+    import numpy as np
+
+    m = machine
+    a = np.array([m.J * m.L, m.J * m.R + m.B * m.L, m.B * m.R + m.Ke * m.Kt])
+    Kp, Ki, Kd, Tf = gains.Kp, gains.Ki, gains.Kd, gains.T_f
+    c_num = np.array([Kp * Tf + Kd, Kp + Ki * Tf, Ki])      # C = c_num / (s (Tf s + 1))
+    c_den = np.array([Tf, 1.0, 0.0])
+    den = np.polyadd(np.polymul(c_den, a), m.Kt * c_num)
+    if gains.derivative_on == "error":
+        num = m.Kt * c_num
+    else:
+        num = m.Kt * np.polymul([Kp, Ki], [Tf, 1.0])
+    return np.trim_zeros(num, "f"), np.trim_zeros(den, "f")
+
+
+class DCPIDSpeedController:
+    """The seed's PID speed loop: speed error -> armature voltage (seed 002, Fig. 1).
+
+    :math:`v_{ref} = K_p e + K_i \\int e\\,dt + K_d \\frac{s}{T_f s + 1} x`, :math:`e =
+    \\omega_{ref} - \\omega_m`, :math:`x = -\\omega_m` (or :math:`e`), limited to
+    :math:`\\pm V_{dc}` with back-calculation anti-windup. Like the seed, it has no current
+    loop and ignores ``i_max`` (``i_ref`` is NaN); the protection acts through the torque
+    enable.
+
+    Parameters
+    ----------
+    machine : DCMachineParams
+        Nominal model (not used by the control law; kept for the common interface).
+    gains : PIDGains
+        Default :func:`seed_pid_gains` ``.gains``.
+    dt : float
+        Control period [s].
+    """
+
+    kind = "pid"
+
+    def __init__(self, machine: DCMachineParams, gains: PIDGains | None = None, dt: float = 1e-4):
+        if not isinstance(machine, DCMachineParams):
+            raise ParameterError(f"machine: need DCMachineParams, got {type(machine).__name__}")
+        gains = seed_pid_gains().gains if gains is None else gains
+        if not isinstance(gains, PIDGains):
+            raise ParameterError(f"gains: need PIDGains, got {type(gains).__name__}")
+        self.machine = machine
+        self.gains = gains
+        self.dt = _check_dt(dt)
+        self._on_measurement = gains.derivative_on == "measurement"
+        self.pid = PID(gains.Kp, gains.Ki, gains.Kd, gains.T_f, name="speed PID")
+
+    def reset(self) -> None:
+        self.pid.reset()
+
+    def step(self, inp: ControlInputs) -> ControlOutput:
+        """One control period (compute, saturate to +-V_dc, update with the applied value).
+
+        Returns
+        -------
+        ControlOutput
+            ``v_ref`` [V] within +-V_dc, ``i_ref`` NaN (no current loop).
+        """
+        return self.step_values(inp.omega_ref, inp.omega_m, inp.i_a, inp.i_max, inp.V_dc)
+
+    def step_values(self, omega_ref: float, omega_m: float, i_a: float, i_max: float,
+                    V_dc: float) -> ControlOutput:
+        """:meth:`step` with the inputs as arguments; ``i_a`` and ``i_max`` are only checked."""
+        _check_common(omega_ref, omega_m, i_a, i_max, V_dc)
+        e = omega_ref - omega_m
+        x = -omega_m if self._on_measurement else e
+        pid = self.pid
+        v = pid.compute_output(e, -V_dc, V_dc, d_input=x)
+        pid.update(self.dt, e, v, d_input=x)
+        return ControlOutput(v_ref=v, i_ref=_NAN)
+
+    def describe(self) -> dict[str, Any]:
+        return {"kind": self.kind, "dt": self.dt, **dataclasses.asdict(self.gains)}
+
+
+CONTROLLER_KINDS = ("cascade", "pid", "open_loop")
+_CASCADE_DESIGN_KEYS = ("omega_c", "omega_s", "back_emf_ff")
+_CASCADE_GAIN_KEYS = ("Kp_i", "Ki_i", "Kp_w", "Ki_w")
+_PID_KEYS = ("Kp", "Ki", "Kd", "T_f", "derivative_on")
+
+
+def _unknown(kind: str, given: Mapping[str, Any], known: tuple[str, ...]) -> None:
+    bad = sorted(set(given) - set(known))
+    if bad:
+        raise ParameterError(
+            f"controller {kind!r}: unknown gain(s) {', '.join(bad)}; "
+            f"known: {', '.join(known) if known else '(none)'}")
+
+
+def make_controller(kind: str, machine: MachineSpec | DCMachineParams, dt: float, **gains):
+    """Build a controller by name, with its gains designed from the nominal machine.
+
+    Parameters
+    ----------
+    kind : str
+        ``"cascade"`` (:class:`DCCascadeController`; gains ``omega_c``, ``omega_s``,
+        ``back_emf_ff`` for the design and/or explicit ``Kp_i``, ``Ki_i``, ``Kp_w``,
+        ``Ki_w``), ``"pid"`` (:class:`DCPIDSpeedController`; ``Kp``, ``Ki``, ``Kd``,
+        ``T_f``, ``derivative_on``, defaults :func:`seed_pid_gains`) or ``"open_loop"``
+        (:class:`OpenLoopController`; no gains, ``V_dc`` from ``machine.converter``).
+    machine : MachineSpec or DCMachineParams
+        Nominal machine (a DC machine).
+    dt : float
+        Control period [s].
+    **gains
+        Overrides, see ``kind``.
+
+    Returns
+    -------
+    DCCascadeController | DCPIDSpeedController | OpenLoopController
+
+    Raises
+    ------
+    ParameterError
+        Unknown ``kind`` or gain name, non-DC machine, invalid value.
+    """
+    if isinstance(machine, MachineSpec):
+        if machine.machine != "dc" or not isinstance(machine.parameters, DCMachineParams):
+            raise ParameterError(
+                f"controller {kind!r}: needs a DC machine, got machine type {machine.machine!r}")
+        params, v_dc = machine.parameters, machine.converter.V_dc
+    elif isinstance(machine, DCMachineParams):
+        params, v_dc = machine, math.inf
+    else:
+        raise ParameterError(f"machine: need MachineSpec or DCMachineParams, got {type(machine).__name__}")
+    if kind == "cascade":
+        _unknown(kind, gains, _CASCADE_DESIGN_KEYS + _CASCADE_GAIN_KEYS)
+        design = CascadeGains.design(params, **{k: gains[k] for k in _CASCADE_DESIGN_KEYS if k in gains})
+        explicit = {k: gains[k] for k in _CASCADE_GAIN_KEYS if k in gains}
+        if explicit:
+            design = dataclasses.replace(design, **explicit)
+        return DCCascadeController(params, design, dt)
+    if kind == "pid":
+        _unknown(kind, gains, _PID_KEYS)
+        g = seed_pid_gains().gains
+        if gains:
+            g = dataclasses.replace(g, **gains)
+        return DCPIDSpeedController(params, g, dt)
+    if kind == "open_loop":
+        _unknown(kind, gains, ())
+        _check_dt(dt)
+        return OpenLoopController(v_dc)
+    raise ParameterError(f"controller kind: unknown {kind!r}; known: {', '.join(CONTROLLER_KINDS)}")
