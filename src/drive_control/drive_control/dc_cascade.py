@@ -413,10 +413,14 @@ class SeedPIDDesign(NamedTuple):
 
     gains: PIDGains
     rationale: str
-    #: Continuous-time figures of the design on eq. (3), seed-literal parameters:
-    #: ``rise_time`` (10-90 %) [s], ``settling_time`` (2 % band) [s], ``overshoot`` [%],
-    #: ``peak_voltage`` [V] for a step of ``step_amplitude`` [rad/s].
+    #: Control period the gains were optimised for [s] (the rig's 10 kHz).
+    dt: float
+    #: Figures of the discrete loop at ``dt`` on the exact ZOH eq. (3) plant, seed-literal
+    #: parameters: ``rise_time`` (10-90 %) [s], ``settling_time`` (2 % band) [s],
+    #: ``overshoot`` [%], ``peak_voltage`` [V] for a step of ``step_amplitude`` [rad/s].
     predicted: dict[str, float]
+    #: The same gains in continuous time (:func:`pid_closed_loop_tf`).
+    predicted_continuous: dict[str, float]
     #: What the seed claims (Table 2, closed loop).
     claimed: dict[str, float]
 
@@ -430,21 +434,25 @@ The plant alone is fast and underdamped (poles -288 +- 648j rad/s, zeta 0.41; op
 10-90 % rise ~2 ms, not the 0.09 s the seed states), so the claimed closed loop
 (rise ~25 ms, settling ~50 ms, overshoot ~5 %) is *slower* than the plant: the PID must
 impose a slow, well-damped dominant pair. Structure: parallel PID, derivative filtered
-(T_f = 0.5 ms = 5 periods at 10 kHz, well above the closed-loop bandwidth ~100 rad/s and
-below the plant's 700 rad/s), derivative on the measurement (acceleration feedback: it is
-what makes the slow dominant pair, and a reference step of 429 rad/s gives no derivative
-kick; with the derivative on the error the same response needs Kd/T_f * 429 V at t = 0,
-far beyond V_dc = 400 V, so the linear figures would be lost to saturation).
+(T_f = 0.5 ms = 5 periods at 10 kHz, above the closed-loop bandwidth ~100 rad/s and below
+the plant's 700 rad/s), derivative on the measurement (acceleration feedback: it is what
+makes the slow dominant pair, and a reference step of 429 rad/s gives no derivative kick;
+with the derivative on the error the same response needs Kd/T_f * 429 V at t = 0, far
+beyond V_dc = 400 V, so the linear figures would be lost to saturation).
 Gains: Nelder-Mead on (log Kp, log Ki, log Kd), T_f fixed, minimising the sum of squared
 relative errors of (rise 10-90 %, settling 2 %, overshoot) against (25 ms, 50 ms, 5 %),
-computed from the exact continuous closed-loop step response (partial fractions); several
-starting points, the best kept and rounded to 3 significant figures. The three figures
-cannot all be met by one dominant pair with a small zero: at 5 % overshoot (zeta ~0.7)
-the settling/rise ratio is ~2.8, not 2, so the optimum trades rise time for settling:
-rise 20.4 ms, settling 56.8 ms, overshoot 4.8 % (dominant poles -70.6 +- 72.5j rad/s,
-zeta 0.70, wn 101 rad/s; fast pair wn ~2900 rad/s). Peak voltage for a 0 -> 429.35 rad/s
-step: 243 V (< V_dc), so the response is linear. Anti-windup: back-calculation at +-V_dc,
-tracking time Kp/Ki = 2 ms."""
+on the linear closed loop exactly as implemented at dt = 100 us (DCPIDSpeedController on
+the ZOH-discretised eq. (3) plant, crossings interpolated); four starting points, the best
+kept and rounded to 3 significant figures. The loop is sensitive to the sampling (the
+fast closed-loop pair, ~2700 rad/s, has omega*dt ~ 0.27): the continuous optimum
+(Kp 0.095, Ki 46.8, Kd 3.82e-3) overshoots 6.2 % once sampled at 10 kHz, hence the design
+on the discrete loop that the rig runs. The three figures cannot all be met by one
+dominant pair with a small zero: at 5 % overshoot (zeta ~0.7) the settling/rise ratio is
+~2.8, not 2, so the optimum trades rise time for settling: at 10 kHz rise 20.4 ms,
+settling 56.8 ms, overshoot 4.8 %; the same gains in continuous time: 20.4 ms, 53.2 ms,
+3.6 % (dominant poles -77.6 +- 72.5j rad/s). Peak voltage for a 0 -> 429.35 rad/s step:
+243 V (< V_dc = 400 V), so the response is linear. Anti-windup: back-calculation at
++-V_dc, tracking time Kp/Ki = 1.9 ms."""
 
 
 def seed_pid_gains() -> SeedPIDDesign:
@@ -453,15 +461,18 @@ def seed_pid_gains() -> SeedPIDDesign:
     Returns
     -------
     SeedPIDDesign
-        ``gains`` (Kp = 0.095 V s/rad, Ki = 46.8 V/rad, Kd = 3.82e-3 V s^2/rad,
-        T_f = 0.5 ms, derivative on the measurement), ``rationale`` (text), ``predicted``
-        and ``claimed`` figures.
+        ``gains`` (Kp = 0.090 V s/rad, Ki = 46.4 V/rad, Kd = 3.39e-3 V s^2/rad,
+        T_f = 0.5 ms, derivative on the measurement; optimised for dt = 100 us),
+        ``rationale`` (text), ``predicted`` (10 kHz), ``predicted_continuous`` and
+        ``claimed`` figures.
     """
     return SeedPIDDesign(
-        gains=PIDGains(Kp=0.095, Ki=46.8, Kd=3.82e-3, T_f=5.0e-4, derivative_on="measurement"),
+        gains=PIDGains(Kp=0.090, Ki=46.4, Kd=3.39e-3, T_f=5.0e-4, derivative_on="measurement"),
         rationale=_SEED_PID_RATIONALE,
-        predicted={"rise_time": 0.0204, "settling_time": 0.0568, "overshoot": 4.82,
-                   "peak_voltage": 243.0, "step_amplitude": 429.35},
+        dt=1.0e-4,
+        predicted={"rise_time": 0.02037, "settling_time": 0.05676, "overshoot": 4.84,
+                   "peak_voltage": 242.9, "step_amplitude": 429.35},
+        predicted_continuous={"rise_time": 0.02040, "settling_time": 0.05320, "overshoot": 3.57},
         claimed={"rise_time": 0.025, "settling_time": 0.05, "overshoot": 5.0},
     )
 

@@ -12,6 +12,9 @@ naming the silent input.
 
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
+
+from drive_core.topics import topic_name
 from drive_ros.main import stage_main
 from drive_ros.node import ERROR, StageNode
 
@@ -25,7 +28,15 @@ class SupervisorNode(StageNode):
         self.meas_wall = None       # when it arrived
         self.cmd_stamp = None       # latest command period seen
         self.cmd_wall = None
+        self.run_finished = False
+        self.create_subscription(DiagnosticArray, topic_name("diagnostics"), self._on_diagnostics, 100)
         self.create_timer(0.05, self._watchdog_tick)
+
+    def _on_diagnostics(self, msg):
+        # the plant announces the end of the run: its silence from then on is expected
+        for st in msg.status:
+            if any(kv.key == "finished" and kv.value == "true" for kv in st.values):
+                self.run_finished = True
 
     def on_input(self, key, t_ns, values):
         now = time.monotonic()
@@ -48,8 +59,8 @@ class SupervisorNode(StageNode):
         return self.stage.step(self.k, t_k, inputs, last_seen=self._last_seen(now), now=now)
 
     def _watchdog_tick(self):
-        if not self.ready or self.cmd_stamp is None:
-            return  # armed once the controller has spoken
+        if not self.ready or self.cmd_stamp is None or self.run_finished:
+            return  # armed once the controller has spoken, disarmed at the end of the run
         now = time.monotonic()
         outputs = self.stage.watchdog(self._last_seen(now), now)
         if outputs:

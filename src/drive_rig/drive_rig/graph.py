@@ -112,10 +112,14 @@ def run_graph(scenario: Scenario, bag: Path | None, log_dir: Path | None = None,
             raise RigError(f"plant exited with code {plant.returncode}: "
                            f"{procs.read_log_tail(logs['plant'], 800).strip()}")
     finally:
-        # stop the nodes first (they report final counts), the recorder last
-        for name, p in started.items():
-            if name != "recorder":
-                result.stopped_with[name] = procs.stop_process(p, timeout=5.0)
+        # stop the nodes first, all at once (each reports its final counts; stopping them
+        # one by one would leave the supervisor watching a plant that has finished), the
+        # recorder last
+        nodes = {n: p for n, p in started.items() if n != "recorder"}
+        for p in nodes.values():
+            procs.interrupt(p)
+        for name, p in nodes.items():
+            result.stopped_with[name] = procs.stop_process(p, timeout=5.0)
         if "recorder" in started:
             result.stopped_with["recorder"] = procs.stop_process(started["recorder"], timeout=15.0)
         for name, p in started.items():

@@ -225,6 +225,12 @@ def _signal_group(p: subprocess.Popen, sig: int) -> None:
             pass
 
 
+def interrupt(p: subprocess.Popen) -> None:
+    """Send SIGINT to the process group of ``p`` without waiting (see :func:`stop_process`)."""
+    if p.poll() is None:
+        _signal_group(p, signal.SIGINT)
+
+
 def stop_process(p: subprocess.Popen, timeout: float = 5.0) -> str:
     """Stop a process started with :func:`start_process` and its process group.
 

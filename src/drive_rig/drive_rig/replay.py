@@ -111,9 +111,11 @@ def replay(bag: Path, run_nodes: list[str] | None = None, out: Path | None = Non
         # give the nodes a moment to process the tail of the stream
         time.sleep(0.5)
     finally:
-        for name, p in started.items():
-            if name not in ("recorder", "replay"):
-                procs.stop_process(p, timeout=5.0)
+        nodes = [p for n, p in started.items() if n not in ("recorder", "replay")]
+        for p in nodes:
+            procs.interrupt(p)
+        for p in nodes:
+            procs.stop_process(p, timeout=5.0)
         if "replay" in started:
             procs.stop_process(started["replay"], timeout=5.0)
         if "recorder" in started:

@@ -263,6 +263,20 @@ class StageNode(Node):
                 box.clear()
             self._do_step(t_k, inputs)
 
+    def on_shutdown(self, timeout_s: float = 4.0) -> None:
+        """Before the node goes: wait until every subscriber acknowledged every sample.
+
+        A reliable writer's history dies with the node, so a recorder still a few hundred
+        samples behind would otherwise lose them.
+        """
+        from rclpy.duration import Duration
+
+        end = time.monotonic() + timeout_s
+        for key, pub in self.pubs.items():
+            left = max(0.0, end - time.monotonic())
+            if not pub.wait_for_all_acked(Duration(seconds=left)):
+                self.get_logger().warn(f"{key}: not every sample was acknowledged within {timeout_s:.0f} s")
+
     # -- health ---------------------------------------------------------------------
     def publish_diagnostics(self) -> None:
         level, message = self.health
@@ -271,6 +285,8 @@ class StageNode(Node):
             values[f"published:{topic(key).name(self.ns)}"] = str(self.published[key])
         if self.lost:
             values["lost_inputs"] = ",".join(sorted(self.lost))
+        if self.finished:
+            values["finished"] = "true"   # the master's end of run: watchdogs stand down
         values.update(self.extra_diagnostics())
         status = {"level": level, "name": self.get_fully_qualified_name(), "message": message,
                   "hardware_id": self.stage_cls.__name__, "values": values}
