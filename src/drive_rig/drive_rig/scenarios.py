@@ -231,7 +231,12 @@ def seed_closed_loop_step(speed: float = 429.35, t_step: float = 0.01, duration:
                    duration=duration, dt=dt, seed=seed, machine=machine, controller="pid",
                    speed_profile={"kind": "step", "t0": t_step, "before": 0.0, "after": speed},
                    load_profile={"kind": "constant", "value": 0.0},
-                   plant_overrides={"sensors": {"adc_range": 100.0}}, protection=False,
+                   # the seed's simulation measures speed ideally; a 20-bit encoder with a
+                   # one-period speed window comes closest (resolution 0.06 rad/s, 50 us lag):
+                   # the default 4096-count, 1 ms window adds enough lag to destabilise the
+                   # loop's fast pole pair (~2700 rad/s)
+                   plant_overrides={"sensors": {"adc_range": 100.0, "encoder_cpr": 1048576,
+                                                "speed_window": dt}}, protection=False,
                    parameters=_args(),
                    analysis={"step": {"signal": "speed", "t0": t_step, "initial": 0.0, "final": speed},
                              "seed002": {"kind": "closed", "input": speed,
