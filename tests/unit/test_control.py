@@ -24,20 +24,27 @@ DT = 1e-4
 
 
 class LinearDCPlant:
-    """Exact ZOH discretisation of ``L di/dt = v - R i - Ke w``, ``J dw/dt = Kt i - B w - T_L``."""
+    """Exact ZOH discretisation of ``L di/dt = v - R i - Ke w``, ``J dw/dt = Kt i - B w - T_L``,
+    ``dtheta/dt = w``; optional encoder-like speed: angle difference over ``window`` periods.
+    """
 
-    def __init__(self, p, dt=DT):
-        A = np.array([[-p.R / p.L, -p.Ke / p.L], [p.Kt / p.J, -p.B / p.J]])
-        Bm = np.array([[1.0 / p.L, 0.0], [0.0, -1.0 / p.J]])
-        M = np.zeros((4, 4))
-        M[:2, :2], M[:2, 2:] = A, Bm
+    def __init__(self, p, dt=DT, window=0):
+        A = np.array([[-p.R / p.L, -p.Ke / p.L, 0.0], [p.Kt / p.J, -p.B / p.J, 0.0], [0.0, 1.0, 0.0]])
+        Bm = np.array([[1.0 / p.L, 0.0], [0.0, -1.0 / p.J], [0.0, 0.0]])
+        M = np.zeros((5, 5))
+        M[:3, :3], M[:3, 3:] = A, Bm
         E = expm(M * dt)
-        self.Phi, self.Gam = E[:2, :2], E[:2, 2:]
-        self.x = np.zeros(2)
+        self.Phi, self.Gam = E[:3, :3], E[:3, 3:]
+        self.x = np.zeros(3)
+        self.dt = dt
+        self.window = window
+        self._theta = [0.0] * (window + 1)  # at rest before t = 0
 
     def step(self, v, T_L=0.0):
         self.x = self.Phi @ self.x + self.Gam @ np.array([v, T_L])
-        return float(self.x[0]), float(self.x[1])
+        if self.window:
+            self._theta.append(float(self.x[2]))
+            del self._theta[0]
 
     @property
     def i(self):
@@ -46,6 +53,13 @@ class LinearDCPlant:
     @property
     def w(self):
         return float(self.x[1])
+
+    @property
+    def w_meas(self):
+        """Measured speed: exact, or the windowed angle difference (no quantisation)."""
+        if not self.window:
+            return float(self.x[1])
+        return (self._theta[-1] - self._theta[0]) / (self.window * self.dt)
 
 
 @pytest.fixture(scope="module")
@@ -178,6 +192,25 @@ def test_cascade_gains_design(spec):
         CascadeGains.design(p, omega_s=0.6 * g.omega_c)
 
 
+def test_cascade_small_step_is_first_order_at_omega_s(spec):
+    # reference weight b_w cancels the PI zero: w/w_ref = omega_s/(s + omega_s) (no overshoot)
+    p = spec.parameters
+    g = CascadeGains.design(p)
+    assert g.b_w == pytest.approx(g.Ki_w / (g.Kp_w * g.omega_s))
+    ctrl = DCCascadeController(p, g, DT)
+    plant = LinearDCPlant(p)
+    rec = _run_cascade(spec, ctrl, plant, lambda t: 20.0, lambda t: 0.0, 0.1, 10.0, 400.0)
+    t, w = rec[:, 0], rec[:, 1]
+    assert np.max(w) < 20.0 * 1.005
+    t63 = t[np.argmax(w >= 20.0 * (1 - math.exp(-1)))]
+    assert t63 == pytest.approx(1.0 / g.omega_s, rel=0.15)  # current loop + sampling lag
+    # the plain PI (b_w = 1) overshoots: its zero at Ki/Kp = omega_s J omega_s/(2 J omega_s - B)
+    # (0.61 omega_s here, omega_s/2 if B = 0, where the overshoot is e^-2 = 13.5 %)
+    plain = DCCascadeController(p, dataclasses.replace(g, b_w=1.0), DT)
+    rec = _run_cascade(spec, plain, LinearDCPlant(p), lambda t: 20.0, lambda t: 0.0, 0.1, 10.0, 400.0)
+    assert np.max(rec[:, 1]) / 20.0 - 1.0 > 0.05
+
+
 def test_cascade_reaches_reference_and_rejects_load_step(spec):
     p = spec.parameters
     i_max, V_dc = spec.rated.I, spec.converter.V_dc  # the protection's limit when tripped
@@ -250,45 +283,54 @@ def test_cascade_input_errors_name_the_quantity(spec):
 # ---------------------------------------------------------------------------- seed PID
 
 
-def _seed_pid_step(seed_spec, gains, amplitude=429.35, t_end=0.3, V_dc=400.0):
+def _seed_pid_step(seed_spec, gains, amplitude=429.35, t_end=0.3, V_dc=400.0, window=10):
     p = seed_spec.parameters
     ctrl = DCPIDSpeedController(p, gains, DT)
-    plant = LinearDCPlant(p)
+    plant = LinearDCPlant(p, window=window)
     n = int(round(t_end / DT)) + 1
     t = np.arange(n) * DT
     w = np.zeros(n)
     v = np.zeros(n)
     for k in range(n):
         w[k] = plant.w
-        out = ctrl.step(ControlInputs(amplitude, plant.w, plant.i, 1e9, V_dc))
+        out = ctrl.step(ControlInputs(amplitude, plant.w_meas, plant.i, 1e9, V_dc))
         v[k] = out.v_ref
         assert math.isnan(out.i_ref)
         plant.step(out.v_ref)
     return t, w, v
 
 
+def _metrics(t, w, final=429.35):
+    from drive_rig.metrics import step_metrics
+
+    return step_metrics(t, w, t_step=0.0, initial=0.0, final=final, reference=final)
+
+
+def _check(m, figures, rel=0.01, abs_os=0.05):
+    assert m.rise_time == pytest.approx(figures["rise_time"], rel=rel)
+    assert m.settling_time == pytest.approx(figures["settling_time"], rel=rel)
+    assert m.overshoot_percent == pytest.approx(figures["overshoot"], abs=abs_os)
+
+
 def test_seed_pid_design_is_what_it_claims(seed_spec):
-    from drive_rig.metrics import step_metrics, transfer_function_metrics
+    from drive_rig.metrics import transfer_function_metrics
 
     design = seed_pid_gains()
     assert "eq. (3)" in design.rationale
+    assert design.dt == DT and design.speed_window == seed_spec.sensors.speed_window
     num, den = pid_closed_loop_tf(seed_spec.parameters, design.gains)
-    tf = transfer_function_metrics(num, den, 0.3, n=30001)
-    cont = design.predicted_continuous
-    assert tf.rise_time == pytest.approx(cont["rise_time"], rel=0.01)
-    assert tf.settling_time == pytest.approx(cont["settling_time"], rel=0.01)
-    assert tf.overshoot_percent == pytest.approx(cont["overshoot"], abs=0.05)
-    pred = design.predicted
-    assert design.dt == DT
+    _check(transfer_function_metrics(num, den, 0.3, n=6001), design.predicted_continuous)
 
-    # the discrete controller at 10 kHz on the exact ZOH plant gives the same figures
-    t, w, v = _seed_pid_step(seed_spec, design.gains)
-    m = step_metrics(t, w, t_step=0.0, initial=0.0, final=429.35, reference=429.35)
-    assert m.rise_time == pytest.approx(pred["rise_time"], rel=0.01)
-    assert m.settling_time == pytest.approx(pred["settling_time"], rel=0.01)
-    assert m.overshoot_percent == pytest.approx(pred["overshoot"], abs=0.05)
+    # the discrete controller at 10 kHz on the exact ZOH plant, exact speed
+    t, w, v = _seed_pid_step(seed_spec, design.gains, window=0)
+    _check(_metrics(t, w), design.predicted_ideal_sensor)
+    # ... and with the rig's encoder speed (1 ms window = 10 periods): the design case
+    t, w, v = _seed_pid_step(seed_spec, design.gains, window=10)
+    m = _metrics(t, w)
+    pred = design.predicted
+    _check(m, pred)
     assert abs(w[-1] - 429.35) < 0.05                      # integral action: no offset
-    assert np.max(v) == pytest.approx(pred["peak_voltage"], rel=0.02)
+    assert np.max(v) == pytest.approx(pred["peak_voltage"], rel=0.01)
     assert np.max(v) < 400.0                               # linear: never saturated
     # and near the seed's claims (rise ~25 ms, settling ~50 ms, overshoot ~5 %)
     claimed = design.claimed
@@ -297,18 +339,36 @@ def test_seed_pid_design_is_what_it_claims(seed_spec):
     assert abs(m.overshoot_percent - claimed["overshoot"]) < 1.0
 
 
+def test_seed_pid_is_robust_to_the_speed_window(seed_spec):
+    # the design keeps a modulus margin of 0.5 with the 1 ms window: a 2 ms window still
+    # works, where the unconstrained optimum (fast pair ~2700 rad/s) oscillates already at 1 ms
+    t, w, v = _seed_pid_step(seed_spec, seed_pid_gains().gains, window=20)
+    assert _metrics(t, w).overshoot_percent < 15.0
+    assert np.all(np.abs(w[t > 0.15] - 429.35) < 1.0)
+    fragile = PIDGains(Kp=0.090, Ki=46.4, Kd=3.39e-3, T_f=5e-4)
+    t, w, v = _seed_pid_step(seed_spec, fragile, window=0)
+    assert _metrics(t, w).overshoot_percent < 6.0            # fine with an exact speed ...
+    t, w, v = _seed_pid_step(seed_spec, fragile, window=10)
+    assert np.max(np.abs(w[t > 0.15] - 429.35)) > 20.0       # ... not with the encoder
+
+
 def test_seed_pid_anti_windup_at_v_dc(seed_spec):
-    # with a 100 V link the 429 rad/s step saturates for a long time (top speed ~185 rad/s);
-    # the back-calculation keeps the integrator near V_dc, not at Ki * integral of the error
+    # with a 100 V link the 429 rad/s reference is out of reach (top speed ~185 rad/s) and
+    # the output sits at V_dc for 0.2 s; back-calculation keeps the integrator at the
+    # applied voltage, a plain integrator winds up to Ki * 0.2 s * ~240 rad/s ~ 2300 V
     gains = seed_pid_gains().gains
-    t, w, v = _seed_pid_step(seed_spec, gains, t_end=0.2, V_dc=100.0)
-    assert np.max(np.abs(v)) <= 100.0 + 1e-9
-    ctrl = DCPIDSpeedController(seed_spec.parameters, gains, DT)
-    plant = LinearDCPlant(seed_spec.parameters)
-    for _ in range(2000):
-        out = ctrl.step(ControlInputs(429.35, plant.w, plant.i, 0.0, 100.0))
-        plant.step(out.v_ref)
-    assert ctrl.pid.integral < 110.0
+    integrals = {}
+    for aw in (True, False):
+        ctrl = DCPIDSpeedController(seed_spec.parameters, gains, DT)
+        ctrl.pid = PID(gains.Kp, gains.Ki, gains.Kd, gains.T_f, anti_windup=aw)
+        plant = LinearDCPlant(seed_spec.parameters)
+        for _ in range(2000):
+            out = ctrl.step(ControlInputs(429.35, plant.w, plant.i, 0.0, 100.0))
+            assert abs(out.v_ref) <= 100.0
+            plant.step(out.v_ref)
+        integrals[aw] = ctrl.pid.integral
+    assert integrals[True] == pytest.approx(100.0, abs=5.0)
+    assert integrals[False] > 1500.0
 
 
 # ---------------------------------------------------------------------------- selection

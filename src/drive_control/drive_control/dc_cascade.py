@@ -13,8 +13,9 @@ Machine model (seed 002, eqs. (1)-(2), nominal parameters :class:`DCMachineParam
 
 Cascade (:class:`DCCascadeController`)
 --------------------------------------
-Outer speed PI: :math:`i_{ref} = \\mathrm{PI}_\\omega(\\omega_{ref} - \\omega_m)` limited to
-:math:`\\pm i_{max}` (the protection's current limit, per step). Inner current PI:
+Outer speed PI (two degrees of freedom):
+:math:`i_{ref} = K_{p,\\omega}(b_\\omega\\omega_{ref} - \\omega_m) + K_{i,\\omega}\\int(\\omega_{ref} - \\omega_m)dt`
+limited to :math:`\\pm i_{max}` (the protection's current limit, per step). Inner current PI:
 :math:`v_{ref} = \\mathrm{PI}_i(i_{ref} - i_a) + K_e\\,\\omega_m` (back-EMF feed-forward,
 optional) limited to :math:`\\pm V_{dc}`. Both PIs use back-calculation anti-windup from the
 saturated value (:mod:`drive_control.pi`); in addition the speed integrator is frozen
@@ -36,8 +37,15 @@ Gains (:meth:`CascadeGains.design`):
   the mechanical pole :math:`B/J` (which would give :math:`K_{i,\\omega} = B\\omega_s/K_t`:
   a very slow integral and load-step recovery in :math:`J/B`) and is equivalent in spirit to
   the symmetric optimum (PI zero at :math:`\\omega_s/2`, phase margin ~76 deg neglecting the
-  current loop). The price of the PI zero is a 13.5 % overshoot (:math:`e^{-2}`) on small
-  reference steps; large steps are shaped by the current limit.
+  current loop; ~54 deg with the current loop's lag and the encoder's 0.5 ms).
+* reference weight :math:`b_\\omega = K_{i,\\omega}/(K_{p,\\omega}\\omega_s)` (about 1/2):
+  the reference sees the zero :math:`-K_{i,\\omega}/(b_\\omega K_{p,\\omega}) = -\\omega_s`,
+  which cancels one of the double poles, so a (small, unsaturated) reference step gives a
+  first-order response :math:`\\omega_s/(s + \\omega_s)`: no overshoot, rise 10-90 %
+  :math:`2.2/\\omega_s` (11.7 ms at the default), instead of the 13.5 % (:math:`e^{-2}`)
+  overshoot of the plain PI (``b_w = 1``). The load response keeps the double pole: a
+  load step :math:`\\Delta T` gives a dip :math:`\\Delta T/(J\\omega_s e)` at
+  :math:`t = 1/\\omega_s`. Large steps are shaped by the current limit.
 
 The seed's PID speed loop (:class:`DCPIDSpeedController`)
 ---------------------------------------------------------
@@ -104,6 +112,9 @@ class CascadeGains:
         Speed PI integral gain [A/rad].
     back_emf_ff : bool
         Add ``Ke_nominal * omega_m`` to the voltage reference.
+    b_w : float
+        Reference weight of the speed P term, ``Kp_w (b_w omega_ref - omega_m)`` [-]
+        (1: plain PI; :meth:`design` sets the value that cancels the PI zero).
     """
 
     omega_c: float
@@ -113,11 +124,12 @@ class CascadeGains:
     Kp_w: float
     Ki_w: float
     back_emf_ff: bool = True
+    b_w: float = 1.0
 
     def __post_init__(self):
         for name in ("omega_c", "omega_s"):
             _number(f"CascadeGains.{name}", getattr(self, name), ">0")
-        for name in ("Kp_i", "Ki_i", "Kp_w", "Ki_w"):
+        for name in ("Kp_i", "Ki_i", "Kp_w", "Ki_w", "b_w"):
             _number(f"CascadeGains.{name}", getattr(self, name), ">=0")
         if not isinstance(self.back_emf_ff, bool):
             raise ParameterError(f"CascadeGains.back_emf_ff: must be true or false, got {self.back_emf_ff!r}")
@@ -156,8 +168,10 @@ class CascadeGains:
             raise ParameterError(
                 f"omega_s: {omega_s:g} rad/s is below the machine's own damping B/(2J) = "
                 f"{m.B / (2.0 * m.J):g} rad/s; choose a larger speed bandwidth")
+        Ki_w = m.J * omega_s * omega_s / m.Kt
         return cls(omega_c=omega_c, omega_s=omega_s, Kp_i=m.L * omega_c, Ki_i=m.R * omega_c,
-                   Kp_w=Kp_w, Ki_w=m.J * omega_s * omega_s / m.Kt, back_emf_ff=bool(back_emf_ff))
+                   Kp_w=Kp_w, Ki_w=Ki_w, back_emf_ff=bool(back_emf_ff),
+                   b_w=Ki_w / (Kp_w * omega_s))
 
 
 @dataclass(frozen=True)
@@ -260,6 +274,7 @@ class DCCascadeController:
                 f"omega_c: current bandwidth {gains.omega_c:g} rad/s too high for dt = "
                 f"{self.dt:g} s (need omega_c*dt <= 1)")
         self._Ke_ff = machine.Ke if gains.back_emf_ff else 0.0
+        self._b_w = gains.b_w
         self.speed_pi = PI(gains.Kp_w, gains.Ki_w, name="speed PI")
         self.current_pi = PI(gains.Kp_i, gains.Ki_i, name="current PI")
         self.voltage_saturated = False
@@ -299,7 +314,8 @@ class DCCascadeController:
         cpi = self.current_pi
 
         e_w = omega_ref - omega_m
-        i_ref = spi.compute_output(e_w, -i_max, i_max)
+        p_w = self._b_w * omega_ref - omega_m
+        i_ref = spi.compute_output(e_w, -i_max, i_max, p_input=p_w)
 
         e_i = i_ref - i_a
         ff = self._Ke_ff * omega_m
@@ -312,7 +328,7 @@ class DCCascadeController:
         sat_lo = u_unsat < u
         self.voltage_saturated = sat_hi or sat_lo
         freeze = (sat_hi and e_w > 0.0) or (sat_lo and e_w < 0.0)
-        spi.update(dt, e_w, i_ref, integrate=not freeze)
+        spi.update(dt, e_w, i_ref, integrate=not freeze, p_input=p_w)
         return ControlOutput(v_ref=v_ref, i_ref=i_ref)
 
     def describe(self) -> dict[str, Any]:
@@ -415,10 +431,15 @@ class SeedPIDDesign(NamedTuple):
     rationale: str
     #: Control period the gains were optimised for [s] (the rig's 10 kHz).
     dt: float
-    #: Figures of the discrete loop at ``dt`` on the exact ZOH eq. (3) plant, seed-literal
-    #: parameters: ``rise_time`` (10-90 %) [s], ``settling_time`` (2 % band) [s],
-    #: ``overshoot`` [%], ``peak_voltage`` [V] for a step of ``step_amplitude`` [rad/s].
+    #: Encoder speed window assumed in the design [s] (``sensors.speed_window``).
+    speed_window: float
+    #: Figures of the true speed for the discrete loop at ``dt`` on the exact ZOH eq. (3)
+    #: plant, seed-literal parameters, speed measured over ``speed_window``:
+    #: ``rise_time`` (10-90 %) [s], ``settling_time`` (2 % band) [s], ``overshoot`` [%],
+    #: ``modulus_margin`` [-], ``peak_voltage`` [V] for a step of ``step_amplitude`` [rad/s].
     predicted: dict[str, float]
+    #: The same at ``dt`` with an exact speed measurement.
+    predicted_ideal_sensor: dict[str, float]
     #: The same gains in continuous time (:func:`pid_closed_loop_tf`).
     predicted_continuous: dict[str, float]
     #: What the seed claims (Table 2, closed loop).
@@ -434,25 +455,29 @@ The plant alone is fast and underdamped (poles -288 +- 648j rad/s, zeta 0.41; op
 10-90 % rise ~2 ms, not the 0.09 s the seed states), so the claimed closed loop
 (rise ~25 ms, settling ~50 ms, overshoot ~5 %) is *slower* than the plant: the PID must
 impose a slow, well-damped dominant pair. Structure: parallel PID, derivative filtered
-(T_f = 0.5 ms = 5 periods at 10 kHz, above the closed-loop bandwidth ~100 rad/s and below
-the plant's 700 rad/s), derivative on the measurement (acceleration feedback: it is what
-makes the slow dominant pair, and a reference step of 429 rad/s gives no derivative kick;
-with the derivative on the error the same response needs Kd/T_f * 429 V at t = 0, far
-beyond V_dc = 400 V, so the linear figures would be lost to saturation).
-Gains: Nelder-Mead on (log Kp, log Ki, log Kd), T_f fixed, minimising the sum of squared
+(first order, T_f) and taken on the measurement: acceleration feedback is what makes the
+slow dominant pair, and a 429 rad/s reference step gives no derivative kick (on the error
+the same response needs Kd/T_f * 429 V at t = 0, beyond V_dc = 400 V).
+Design: Nelder-Mead on the logarithms of (Kp, Ki, Kd, T_f), minimising the sum of squared
 relative errors of (rise 10-90 %, settling 2 %, overshoot) against (25 ms, 50 ms, 5 %),
-on the linear closed loop exactly as implemented at dt = 100 us (DCPIDSpeedController on
-the ZOH-discretised eq. (3) plant, crossings interpolated); four starting points, the best
-kept and rounded to 3 significant figures. The loop is sensitive to the sampling (the
-fast closed-loop pair, ~2700 rad/s, has omega*dt ~ 0.27): the continuous optimum
-(Kp 0.095, Ki 46.8, Kd 3.82e-3) overshoots 6.2 % once sampled at 10 kHz, hence the design
-on the discrete loop that the rig runs. The three figures cannot all be met by one
-dominant pair with a small zero: at 5 % overshoot (zeta ~0.7) the settling/rise ratio is
-~2.8, not 2, so the optimum trades rise time for settling: at 10 kHz rise 20.4 ms,
-settling 56.8 ms, overshoot 4.8 %; the same gains in continuous time: 20.4 ms, 53.2 ms,
-3.6 % (dominant poles -77.6 +- 72.5j rad/s). Peak voltage for a 0 -> 429.35 rad/s step:
-243 V (< V_dc = 400 V), so the response is linear. Anti-windup: back-calculation at
-+-V_dc, tracking time Kp/Ki = 1.9 ms."""
+on the linear loop exactly as the rig runs it: DCPIDSpeedController at dt = 100 us, the
+ZOH-discretised eq. (3) plant, and the rig's encoder speed (angle difference over a 1 ms
+window, i.e. a 10-sample moving average, half a millisecond of lag), with the constraint
+modulus margin min|1 + L(e^jwT)| >= 0.5 (gain margin >= 2, phase margin >= 29 deg).
+Without that constraint the optimum (Kp 0.09, Ki 46.4, Kd 3.39e-3, T_f 0.5 ms) has a fast
+closed-loop pair at ~2700 rad/s that the encoder's lag destabilises: the constraint is
+active at the optimum and moves the derivative filter to 4.4 ms. The optimiser drives
+Kp to zero (an I + filtered-D structure; P on the error only adds a zero and overshoot),
+so Kp = 0 is recorded. Rounded gains: Ki 48.2 V/rad, Kd 2.49e-3 V s^2/rad, T_f 4.4 ms.
+The three claims cannot all be met by one dominant pair: at 5 % overshoot (zeta ~0.7)
+settling/rise is ~2.8, not 2, so the optimum trades rise time for settling. Figures
+(true speed): in the rig (10 kHz, encoder window 1 ms) rise 19.5 ms, settling 57.1 ms,
+overshoot 4.8 %, modulus margin 0.50; ideal speed sensor at 10 kHz 20.0 ms / 56.3 ms /
+4.0 %; continuous time 20.1 ms / 55.9 ms / 3.8 % (dominant poles -72.4 +- 66.5j rad/s,
+second pair -330 +- 974j rad/s). Peak voltage for a 0 -> 429.35 rad/s step: 243 V
+(< V_dc = 400 V), so the response is linear. Anti-windup: back-calculation at +-V_dc; with
+Kp = 0 the tracking is immediate (T_t = 0: the integrator is reset to the value that
+reproduces the applied voltage)."""
 
 
 def seed_pid_gains() -> SeedPIDDesign:
@@ -461,18 +486,21 @@ def seed_pid_gains() -> SeedPIDDesign:
     Returns
     -------
     SeedPIDDesign
-        ``gains`` (Kp = 0.090 V s/rad, Ki = 46.4 V/rad, Kd = 3.39e-3 V s^2/rad,
-        T_f = 0.5 ms, derivative on the measurement; optimised for dt = 100 us),
-        ``rationale`` (text), ``predicted`` (10 kHz), ``predicted_continuous`` and
+        ``gains`` (Kp = 0, Ki = 48.2 V/rad, Kd = 2.49e-3 V s^2/rad, T_f = 4.4 ms,
+        derivative on the measurement; designed for dt = 100 us with the rig's 1 ms
+        encoder speed window), ``rationale`` (text), ``predicted`` (rig),
+        ``predicted_ideal_sensor`` (10 kHz, exact speed), ``predicted_continuous`` and
         ``claimed`` figures.
     """
     return SeedPIDDesign(
-        gains=PIDGains(Kp=0.090, Ki=46.4, Kd=3.39e-3, T_f=5.0e-4, derivative_on="measurement"),
+        gains=PIDGains(Kp=0.0, Ki=48.2, Kd=2.49e-3, T_f=4.4e-3, derivative_on="measurement"),
         rationale=_SEED_PID_RATIONALE,
         dt=1.0e-4,
-        predicted={"rise_time": 0.02037, "settling_time": 0.05676, "overshoot": 4.84,
-                   "peak_voltage": 242.9, "step_amplitude": 429.35},
-        predicted_continuous={"rise_time": 0.02040, "settling_time": 0.05320, "overshoot": 3.57},
+        speed_window=1.0e-3,
+        predicted={"rise_time": 0.01950, "settling_time": 0.05712, "overshoot": 4.77,
+                   "modulus_margin": 0.498, "peak_voltage": 242.7, "step_amplitude": 429.35},
+        predicted_ideal_sensor={"rise_time": 0.01996, "settling_time": 0.05629, "overshoot": 4.03},
+        predicted_continuous={"rise_time": 0.02008, "settling_time": 0.05585, "overshoot": 3.81},
         claimed={"rise_time": 0.025, "settling_time": 0.05, "overshoot": 5.0},
     )
 
@@ -574,7 +602,7 @@ class DCPIDSpeedController:
 
 CONTROLLER_KINDS = ("cascade", "pid", "open_loop")
 _CASCADE_DESIGN_KEYS = ("omega_c", "omega_s", "back_emf_ff")
-_CASCADE_GAIN_KEYS = ("Kp_i", "Ki_i", "Kp_w", "Ki_w")
+_CASCADE_GAIN_KEYS = ("Kp_i", "Ki_i", "Kp_w", "Ki_w", "b_w")
 _PID_KEYS = ("Kp", "Ki", "Kd", "T_f", "derivative_on")
 
 
@@ -594,7 +622,8 @@ def make_controller(kind: str, machine: MachineSpec | DCMachineParams, dt: float
     kind : str
         ``"cascade"`` (:class:`DCCascadeController`; gains ``omega_c``, ``omega_s``,
         ``back_emf_ff`` for the design and/or explicit ``Kp_i``, ``Ki_i``, ``Kp_w``,
-        ``Ki_w``), ``"pid"`` (:class:`DCPIDSpeedController`; ``Kp``, ``Ki``, ``Kd``,
+        ``Ki_w``, ``b_w``; explicit gains replace the designed ones, the others, ``b_w``
+        included, keep their designed values), ``"pid"`` (:class:`DCPIDSpeedController`; ``Kp``, ``Ki``, ``Kd``,
         ``T_f``, ``derivative_on``, defaults :func:`seed_pid_gains`) or ``"open_loop"``
         (:class:`OpenLoopController`; no gains, ``V_dc`` from ``machine.converter``).
     machine : MachineSpec or DCMachineParams

@@ -122,26 +122,29 @@ class PI:
         return self.Kp * error + self.integral
 
     def compute_output(self, error: float, u_min: float | None = None,
-                       u_max: float | None = None) -> float:
+                       u_max: float | None = None, p_input: float | None = None) -> float:
         """Saturated output for ``error``; does not change the integrator.
 
         Parameters
         ----------
         error : float
-            Reference minus measurement [error unit].
+            Reference minus measurement [error unit] (integrated).
         u_min, u_max : float, optional
             Limits for this call (default: the ones set); must satisfy ``u_min <= u_max``.
+        p_input : float, optional
+            Input of the proportional term (default ``error``); ``b*reference -
+            measurement`` gives a two-degree-of-freedom PI with reference weight ``b``.
 
         Returns
         -------
         float
-            ``clip(Kp*error + I, u_min, u_max)`` [output unit].
+            ``clip(Kp*p_input + I, u_min, u_max)`` [output unit].
         """
         lo = self.u_min if u_min is None else u_min
         hi = self.u_max if u_max is None else u_max
         if not lo <= hi:
             _limits(lo, hi, self.name)
-        u = self.Kp * error + self.integral
+        u = self.Kp * (error if p_input is None else p_input) + self.integral
         if not math.isfinite(u):
             raise InputError(f"{self.name}: non-finite error {error!r}")
         self.last_unsaturated = u
@@ -152,7 +155,8 @@ class PI:
         self.last_output = u
         return u
 
-    def update(self, dt: float, error: float, u_applied: float, integrate: bool = True) -> None:
+    def update(self, dt: float, error: float, u_applied: float, integrate: bool = True,
+               p_input: float | None = None) -> None:
         """Advance the integrator over one period with what was really applied.
 
         Parameters
@@ -166,6 +170,8 @@ class PI:
         integrate : bool
             ``False`` freezes the error integration (conditional integration) and applies
             only the tracking term.
+        p_input : float, optional
+            As given to :meth:`compute_output`.
         """
         if not dt > 0.0:
             raise InputError(f"{self.name}: dt must be > 0 s, got {dt!r}")
@@ -176,7 +182,7 @@ class PI:
             i += self.Ki * dt * error
         if self.anti_windup:
             gain = 1.0 if self.T_t <= dt else dt / self.T_t
-            i += gain * (u_applied - (self.Kp * error + self.integral))
+            i += gain * (u_applied - (self.Kp * (error if p_input is None else p_input) + self.integral))
         self.integral = i
 
 

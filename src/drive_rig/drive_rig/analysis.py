@@ -131,7 +131,9 @@ def _protection(scenario, rec, t, w, cfg, out):
     trip_idx = np.nonzero(tripped & (lim.t > t_load))[0]
     ref = rec.topic("speed_reference")
     target = float(ref.velocity[-1])
-    reached = bool(np.any(w[t > t_load] >= 0.98 * target))
+    # reached = back at >= 98 % of the target after the load first pushed it below (the speed is
+    # still at the target in the samples right after the load step, which proves nothing)
+    reached = bool(np.any(w[t > t[(t > t_load) & (w < 0.98 * target)][:1].max(initial=t_load)] >= 0.98 * target))
     meter_max = float(np.max(lim.z))
     i_peak = float(np.max(np.abs(cur.x)))
     d = {"i_rated": I_r, "i_peak": i_peak, "meter_max": meter_max, "target_reached_after_load": reached}

@@ -54,7 +54,7 @@ def params_document(scenario: Scenario, record: bool, overrides: dict | None = N
     doc = {}
     for name, spec in scenario.nodes.items():
         params = dict(spec.config)
-        params["expected_subscribers"] = ",".join(f"{k}={n}" for k, n in expected[name].items() if n)
+        params["expected_subscribers"] = ",".join(f"{k}={n}" for k, n in expected[name].items())
         if name == "plant":
             params.update(duration=scenario.duration, exit_on_finish=True)
         params.update((overrides or {}).get(name, {}))

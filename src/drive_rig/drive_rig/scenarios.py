@@ -130,7 +130,8 @@ def make(name: str, **params) -> Scenario:
 
 
 def _dc_rig(name: str, title: str, *, duration: float, dt: float, seed: int, machine: str,
-            speed_profile: dict, load_profile: dict, controller: str = "cascade",
+            speed_profile: dict, load_profile: dict, load_speed_gain: dict | None = None,
+            controller: str = "cascade",
             gains: dict | None = None, voltage_profile: dict | None = None,
             plant_overrides: dict | None = None, nominal_overrides: dict | None = None,
             supervisor: dict | None = None, protection: bool = True, estimator: bool = True,
@@ -147,7 +148,8 @@ def _dc_rig(name: str, title: str, *, duration: float, dt: float, seed: int, mac
                        "voltage_profile": json.dumps(voltage_profile) if voltage_profile else "",
                        "use_protection": protection},
         "scenario": {**common, "speed_profile": json.dumps(speed_profile),
-                     "load_profile": json.dumps(load_profile)},
+                     "load_profile": json.dumps(load_profile),
+                     "load_speed_gain": json.dumps(load_speed_gain or {"kind": "constant", "value": 0.0})},
     }
     if protection:
         cfg["supervisor"] = {**common, "machine": machine, "machine_overrides": plant_ovr,
@@ -231,12 +233,9 @@ def seed_closed_loop_step(speed: float = 429.35, t_step: float = 0.01, duration:
                    duration=duration, dt=dt, seed=seed, machine=machine, controller="pid",
                    speed_profile={"kind": "step", "t0": t_step, "before": 0.0, "after": speed},
                    load_profile={"kind": "constant", "value": 0.0},
-                   # the seed's simulation measures speed ideally; a 20-bit encoder with a
-                   # one-period speed window comes closest (resolution 0.06 rad/s, 50 us lag):
-                   # the default 4096-count, 1 ms window adds enough lag to destabilise the
-                   # loop's fast pole pair (~2700 rad/s)
-                   plant_overrides={"sensors": {"adc_range": 100.0, "encoder_cpr": 1048576,
-                                                "speed_window": dt}}, protection=False,
+                   # the rig's own encoder (4096 counts, 1 ms speed window): the seed PID is
+                   # designed with that lag in the loop (drive_control.dc_cascade.seed_pid_gains)
+                   plant_overrides={"sensors": {"adc_range": 100.0}}, protection=False,
                    parameters=_args(),
                    analysis={"step": {"signal": "speed", "t0": t_step, "initial": 0.0, "final": speed},
                              "seed002": {"kind": "closed", "input": speed,
@@ -245,27 +244,36 @@ def seed_closed_loop_step(speed: float = 429.35, t_step: float = 0.01, duration:
 
 
 @scenario
-def overload(speed: float = 300.0, load: float = 3.2, t_load: float = 0.1,
+def overload(speed: float = 300.0, load: float = 3.0, t_load: float = 0.1,
              energy_meter: bool = True, duration: float = 1.5, dt: float = 1e-4, seed: int = 0,
              machine: str = "festo_emms_as_70") -> Scenario:
-    """Sustained overload above rated torque: the energy meter allows it, then trips to rated."""
+    """Overload above rated torque (seed 000 Fig. 9): energy meter vs plain limiter at rated current.
+
+    The load is the seed's dynamo on a resistor bank, switched in at ``t_load``: a torque
+    proportional to speed, ``load`` N m at the target speed. With the plain limiter the
+    drive settles where the rated torque balances the load, below the target; with the
+    energy meter the transient current reaches the target, then the meter trips, the
+    current is limited to rated and the speed falls back to the same balance.
+    """
     return _dc_rig("overload", f"Overload {load:g} N m at {speed:g} rad/s "
                    f"({'energy meter' if energy_meter else 'plain limiter'})",
                    duration=duration, dt=dt, seed=seed, machine=machine,
                    speed_profile={"kind": "ramp", "t0": 0.0, "t1": 0.05, "v0": 0.0, "v1": speed},
-                   load_profile={"kind": "step", "t0": t_load, "before": 0.0, "after": load},
+                   load_profile={"kind": "constant", "value": 0.0},
+                   load_speed_gain={"kind": "step", "t0": t_load, "before": 0.0, "after": load / speed},
                    supervisor={"energy_meter": energy_meter}, parameters=_args(),
                    analysis={"protection": {"t_load": t_load}})
 
 
 @scenario
-def repeated_overload(speed: float = 300.0, load: float = 3.2, period: float = 0.4,
-                      width: float = 0.25, duration: float = 3.0, dt: float = 1e-4, seed: int = 0,
-                      machine: str = "festo_emms_as_70") -> Scenario:
-    """Repeated short overloads, each below the meter's threshold: the meter still trips."""
+def repeated_overload(speed: float = 300.0, load: float = 3.0, base_load: float = 0.5,
+                      period: float = 0.4, width: float = 0.25, duration: float = 3.0,
+                      dt: float = 1e-4, seed: int = 0, machine: str = "festo_emms_as_70") -> Scenario:
+    """Repeated short overloads (resistor bank switched in and out), each below the meter's threshold: it still trips."""
     return _dc_rig("repeated_overload", f"Repeated {width:g} s overloads of {load:g} N m every {period:g} s",
                    duration=duration, dt=dt, seed=seed, machine=machine,
                    speed_profile={"kind": "ramp", "t0": 0.0, "t1": 0.05, "v0": 0.0, "v1": speed},
-                   load_profile={"kind": "pulses", "t0": 0.1, "period": period, "width": width,
-                                 "low": 0.5, "high": load},
+                   load_profile={"kind": "constant", "value": 0.0},
+                   load_speed_gain={"kind": "pulses", "t0": 0.1, "period": period, "width": width,
+                                    "low": base_load / speed, "high": load / speed},
                    parameters=_args(), analysis={"protection": {"t_load": 0.1}})

@@ -1,0 +1,165 @@
+"""Wall-clock pacing of the plant (``pace:=realtime``, ``real_time_factor``) on the speed-step graph.
+
+Every run is the multi-process graph with the recorder (``drive_rig.graph.run_graph``), the plant
+overridden to ``pace: realtime``. Timing bands are generous (0.7x-3x): the machine is shared and
+noisy. The plant's own account of the paced part of the run (its ``finished: N periods, ...,
+W s wall`` log line, the one ``rig bench`` reads) is the measured wall time; the launcher's total,
+which adds discovery and shutdown, is an independent lower bound.
+
+Choice of period. All nodes share ``dt``. The default current loop (2 pi 300 rad/s) needs
+``dt <= 0.53 ms``, and at 2 000 periods/s this 2-core machine's graph cannot keep up in real
+time (lockstep manages a few hundred periods/s here). So the runs use ``dt = 2 ms`` with the
+current-loop bandwidth lowered to 400 rad/s (``omega_c * dt = 0.8``): 500 periods/s at
+``real_time_factor`` 1, 1 000 at 2.
+
+What realtime mode does (drive_ros/node.py ``_realtime_steps``): on its 20 ms wall timer the
+plant steps every period that is due, all with the latest inputs received, without serving its
+subscriptions in between. The controller's commands therefore reach the machine only once per
+tick: a zero-order hold of ``0.02 * real_time_factor`` simulated seconds whatever ``dt`` is
+(``HOLD_PERIODS`` below). Closed-loop control tolerates a hold of a period or two, not ten.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drive_rig import scenarios
+from drive_rig.bagio import Recording, read_bag
+from drive_rig.graph import GraphResult, run_graph
+
+pytestmark = pytest.mark.integration
+
+DT = 2e-3
+DT_NS = 2_000_000
+GAINS = {"omega_c": 400.0}
+SPEED = 200.0                  # speed_step's default reference [rad/s]
+TICK_S = 0.02                  # the node shell's wall timer (drive_ros/node.py)
+LOOP_TOPICS = ("clock", "phase_currents", "phase_voltages", "shaft", "voltage_command",
+               "current_reference", "protection_limits", "load_torque_estimate")
+AHEAD_TOPICS = ("speed_reference", "load_torque_command")   # the scenario runs one period ahead
+FINISHED = re.compile(r"finished: (\d+) periods, t = ([0-9.]+) s, ([0-9.]+) s wall")
+
+
+def hold_periods(rtf: float) -> float:
+    """Periods the plant steps on one set of inputs (one wall tick)."""
+    return TICK_S * rtf / DT
+
+
+def _scenario(duration: float) -> scenarios.Scenario:
+    sc = scenarios.make("speed_step", dt=DT, duration=duration)
+    ctl = sc.nodes["controller"]
+    nodes = {**sc.nodes,
+             "controller": dataclasses.replace(ctl, config={**ctl.config, "gains": json.dumps(GAINS)})}
+    return dataclasses.replace(sc, nodes=nodes)
+
+
+@dataclass
+class PacedRun:
+    rtf: float
+    duration: float
+    graph: GraphResult
+    rec: Recording
+    plant_wall: float          # paced part of the run, as the plant measured it [s]
+    periods: int
+
+    @property
+    def expected_wall(self) -> float:
+        return self.duration / self.rtf
+
+
+def _run(tmp: Path, rtf: float, duration: float) -> PacedRun:
+    g = run_graph(_scenario(duration), tmp / "bag", log_dir=tmp / "logs", timeout=120,
+                  node_overrides={"plant": {"pace": "realtime", "real_time_factor": rtf}})
+    log = g.logs["plant"].read_text(errors="replace")
+    m = FINISHED.search(log)
+    assert m, f"the plant did not report the end of its run:\n{log[-1500:]}"
+    return PacedRun(rtf=rtf, duration=duration, graph=g, rec=read_bag(tmp / "bag"),
+                    plant_wall=float(m.group(3)), periods=int(m.group(1)))
+
+
+@pytest.fixture(scope="module")
+def rt1(tmp_path_factory) -> PacedRun:
+    return _run(tmp_path_factory.mktemp("rt1"), rtf=1.0, duration=1.0)
+
+
+@pytest.fixture(scope="module")
+def rt2(tmp_path_factory) -> PacedRun:
+    return _run(tmp_path_factory.mktemp("rt2"), rtf=2.0, duration=1.0)
+
+
+@pytest.fixture(scope="module")
+def slow(tmp_path_factory) -> PacedRun:
+    # one period per wall tick: the hold equals the control period, as in lockstep
+    rtf = DT / TICK_S
+    return _run(tmp_path_factory.mktemp("slow"), rtf=rtf, duration=0.3)
+
+
+def _band(run: PacedRun) -> None:
+    lo, hi = 0.7 * run.expected_wall, 3.0 * run.expected_wall
+    assert lo <= run.plant_wall <= hi, (
+        f"real_time_factor {run.rtf}: {run.duration} s simulated took {run.plant_wall:.3f} s wall, "
+        f"expected {run.expected_wall:.3f} s (band {lo:.2f}..{hi:.2f} s)")
+    # the launcher's total includes discovery and shutdown: never shorter than the paced part
+    assert run.graph.wall_time >= lo, (run.graph.wall_time, lo)
+
+
+def _samples_are_k_dt(run: PacedRun) -> None:
+    assert "recorder: complete" in run.graph.recorder_report, run.graph.recorder_report
+    n = int(round(run.duration / DT)) + 1
+    assert run.periods == n - 1
+    for key in LOOP_TOPICS:
+        t = run.rec.topic(key).t_ns
+        assert len(t) == n, f"{key}: {len(t)} samples, expected {n}"
+        assert np.array_equal(t, np.arange(n) * DT_NS), f"{key}: stamps are not k * dt"
+    for key in AHEAD_TOPICS:
+        t = run.rec.topic(key).t_ns
+        assert np.array_equal(t, np.arange(n + 1) * DT_NS), f"{key}: stamps are not k * dt"
+
+
+def _final_speed(run: PacedRun) -> float:
+    shaft = run.rec.topic("shaft")
+    return float(np.mean(shaft.velocity[shaft.t > 0.7 * run.duration]))
+
+
+def test_realtime_run_takes_duration_over_real_time_factor(rt1):
+    _band(rt1)
+
+
+def test_realtime_stamps_are_still_k_dt_and_nothing_is_lost(rt1, rt2):
+    _samples_are_k_dt(rt1)
+    _samples_are_k_dt(rt2)
+
+
+def test_doubling_real_time_factor_halves_the_wall_time(rt1, rt2):
+    _band(rt2)
+    ratio = rt1.plant_wall / rt2.plant_wall
+    assert 1.3 <= ratio <= 3.5, (f"wall time at real_time_factor 1: {rt1.plant_wall:.3f} s, "
+                                 f"at 2: {rt2.plant_wall:.3f} s (ratio {ratio:.2f}, expected ~2)")
+
+
+def test_speed_approaches_reference_when_the_hold_is_one_period(slow):
+    assert hold_periods(slow.rtf) == pytest.approx(1.0)
+    _band(slow)
+    _samples_are_k_dt(slow)
+    lim = slow.rec.topic("protection_limits")
+    assert np.all(lim.y >= 0.5), "the supervisor put the rig in safe state"
+    assert _final_speed(slow) == pytest.approx(SPEED, rel=0.1)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "drive_ros/node.py _realtime_steps: on each 20 ms wall tick the plant steps all due periods "
+    "with the same latest inputs and serves no subscription in between, so the command is held "
+    "for 0.02 * real_time_factor simulated seconds (10 periods here): the current loop goes "
+    "unstable, the speed overshoots past omega_max and the supervisor latches the safe state"))
+def test_speed_approaches_reference_at_real_time_factor_1(rt1):
+    assert hold_periods(rt1.rtf) == pytest.approx(10.0)
+    lim = rt1.rec.topic("protection_limits")
+    assert np.all(lim.y >= 0.5), "the supervisor put the rig in safe state (overspeed)"
+    assert _final_speed(rt1) == pytest.approx(SPEED, rel=0.1)
