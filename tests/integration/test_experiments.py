@@ -178,57 +178,60 @@ def test_seed_closed_loop_step_meets_the_claim_and_regulates_to_4100_rpm(run):
 
 # -- protection (seed 000) --------------------------------------------------------------
 
+def _bank_balance_speed(rec, load, speed, current):
+    """Speed where Kt * current balances the resistor-bank load (load/speed) * w plus friction."""
+    p = rec.description["machine"]["parameters"]
+    return (p["Kt"] * current - p["T_coulomb"]) / (load / speed + p["B"])
+
+
 def test_overload_energy_meter_allows_overcurrent_then_trips_on_its_i2t(run):
+    # the default load: a dynamo on a resistor bank taking 3 N m at 300 rad/s, which needs
+    # (3 + B 300 + T_c) / Kt = 5.6 A, between I_r and the transient limit 2 I_r
     result, rec = run("overload")
     pr = result.findings["metrics"]["protection"]
     cfg = _supervisor_config("overload")
-    cur, lim = rec.topic("phase_currents"), rec.topic("protection_limits")
-    assert "t_trip" in pr
-    assert pr["i_peak"] > 1.9 * cfg.I_rated                     # transient limit 2 I_r used
-    # the trip is where the I^2 t of the recorded current reaches the threshold
+    cur, lim, shaft = rec.topic("phase_currents"), rec.topic("protection_limits"), rec.topic("shaft")
+    assert "t_trip" in pr and pr["target_reached_after_load"]
+    assert 1.5 * cfg.I_rated < pr["i_peak"] <= cfg.i_transient + _noise_band(rec)
+    assert _mean(shaft, "velocity", 0.2, pr["t_trip"]) == pytest.approx(300.0, rel=0.01)
+    # the trip is where the I^2 t of the recorded current reaches the threshold ...
     E = _meter_from_current(cur.t, np.abs(cur.x), cfg.I_rated, cfg.E_threshold, 1e-4)
     t_cross = cur.t[np.argmax(E >= cfg.E_threshold)]
     assert pr["t_trip"] == pytest.approx(t_cross, abs=2e-4)
     assert np.max(np.abs(lim.z - E / cfg.E_threshold)) < 1e-6
-    # at the 2 I_r limit the meter takes E_th / (4 I_r^2 - I_r^2) = 0.5 s
-    assert pr["t_trip"] - 0.1 == pytest.approx(0.5, abs=0.02)
-    after = cur.t > pr["t_trip"] + 0.01
+    # ... i.e. about E_th / (i^2 - I_r^2) after the overload began, at its sustained current
+    i_over = _mean(cur, "x", 0.2, pr["t_trip"])
+    assert pr["t_trip"] - 0.1 == pytest.approx(cfg.E_threshold / (i_over ** 2 - cfg.I_rated ** 2), rel=0.05)
+    # then the current is held at rated and the speed falls back to where rated torque
+    # balances the bank (seed 000 section VI.A)
     assert np.allclose(lim.x[lim.t > pr["t_trip"]], cfg.I_rated, rtol=0, atol=1e-12)
-    assert np.max(cur.x[after]) <= cfg.I_rated + _noise_band(rec)
+    assert np.max(cur.x[cur.t > pr["t_trip"] + 0.01]) <= cfg.I_rated + _noise_band(rec)
+    w_end = _bank_balance_speed(rec, 3.0, 300.0, cfg.I_rated)
+    assert w_end == pytest.approx(150.0, rel=0.01)
+    assert pr["speed_end"] == pytest.approx(w_end, rel=0.01)
 
 
-def test_overload_plain_limiter_holds_the_current_at_rated(run):
+def test_overload_plain_limiter_never_reaches_the_target(run):
     result, rec = run("overload", energy_meter=False)
     pr = result.findings["metrics"]["protection"]
     I_r = pr["i_rated"]
-    cur, lim = rec.topic("phase_currents"), rec.topic("protection_limits")
+    cur, lim, shaft = rec.topic("phase_currents"), rec.topic("protection_limits"), rec.topic("shaft")
     assert "t_trip" not in pr and pr["meter_max"] < 0.01   # only noise above I_r reaches the meter
     assert np.all(lim.x == I_r)
     assert not pr["target_reached_after_load"]
+    assert _mean(shaft, "velocity", 0.2) == pytest.approx(_bank_balance_speed(rec, 3.0, 300.0, I_r), rel=0.01)
     # once the speed loop sits on the limit the current is the rated one plus sensor noise;
-    # in the first ms after the load step the current loop overshoots its (limited)
-    # reference by up to 4.5 % while the speed collapses (back-EMF feed-forward from the
+    # in the first ms after the bank is switched in the current loop overshoots its (limited)
+    # reference by a few % while the speed collapses (back-EMF feed-forward from the
     # lagging encoder speed)
     assert np.max(np.abs(cur.x)) <= 1.05 * I_r
     settled = cur.t > 0.1 + 0.02
     assert np.max(np.abs(cur.x[settled])) <= I_r + _noise_band(rec)
     assert _mean(cur, "x", 0.5) == pytest.approx(I_r, abs=0.01)
-
-
-def test_overload_seed000_fig9_target_reached_only_with_the_meter(run):
-    # 2 N m at 300 rad/s needs 4.36 A (between I_r and 2 I_r): seed 000 section VI.A
-    params = dict(load=2.0, duration=1.6)
-    meter, rec_m = run("overload", **params)
-    limiter, rec_l = run("overload", energy_meter=False, **params)
-    pm, pl = meter.findings["metrics"]["protection"], limiter.findings["metrics"]["protection"]
-    assert pm["target_reached_after_load"] and not pl["target_reached_after_load"]
-    w_m, w_l = rec_m.topic("shaft"), rec_l.topic("shaft")
-    assert _mean(w_m, "velocity", 0.2, pm["t_trip"]) == pytest.approx(300.0, rel=0.01)
-    # after the trip the speed falls back to where the limiter holds it from the start
-    assert pm["t_trip"] > 1.0
-    w_end = _mean(w_m, "velocity", 1.5)
-    assert w_end < 0.5 * 300.0
-    assert w_end == pytest.approx(_mean(w_l, "velocity", 1.5), abs=1.0)
+    # the energy meter run ends at the same speed once it has tripped (seed 000 Fig. 9)
+    meter, rec_m = run("overload")
+    assert meter.findings["metrics"]["protection"]["speed_end"] == pytest.approx(
+        _mean(shaft, "velocity", shaft.t[-1] - 0.05), abs=1.0)
 
 
 def test_repeated_overload_trips_although_each_pulse_is_below_the_threshold(run):

@@ -29,7 +29,7 @@ from drive_core.errors import ParameterError
 from drive_core.stage import ParamSpec
 from drive_core.topics import topic, topic_name, ros_type
 
-from .convert import from_msg, to_msg
+from .convert import Filler, from_msg, to_msg
 from .qos import qos_for
 
 OK, WARN, ERROR = 0, 1, 2
@@ -72,6 +72,7 @@ class StageNode(Node):
 
         # outputs
         self.pubs = {}
+        self.fillers = {key: Filler(key) for key in self.stage.OUTPUTS}
         for key in self.stage.OUTPUTS:
             t = topic(key)
             self.pubs[key] = self.create_publisher(ros_type(t.msg_type), t.name(self.ns), qos_for(key))
@@ -132,7 +133,7 @@ class StageNode(Node):
         """Hook for subclasses (the supervisor checks commands here); default nothing."""
 
     def publish(self, key: str, t_ns: int, values: dict) -> None:
-        self.pubs[key].publish(to_msg(key, t_ns, values))
+        self.pubs[key].publish(self.fillers[key].fill(t_ns, values))
         self.published[key] += 1
 
     def _publish_outputs(self, t_out: int, outputs: dict) -> None:
