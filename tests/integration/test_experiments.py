@@ -4,7 +4,7 @@ One test per experiment (docs/experiments.md gives the numbers): the scenario ru
 (the same stages and samples as the ROS graph, see test_graph.py), the bag is read back
 and the assertions are on the recorded signals and on ``findings["metrics"]``, which
 ``drive_rig.analysis`` computes from the bag. Expected values come from physics or the
-seed, never from the run itself. The whole file takes about 25 s.
+seed, never from the run itself. The whole file takes about 13 s (about 30 s on a busy machine).
 """
 
 import math
@@ -129,7 +129,7 @@ def _eq3_step(p, volts):
     from scipy import signal
 
     den = [p["J"] * p["L"], p["J"] * p["R"] + p["B"] * p["L"], p["B"] * p["R"] + p["Ke"] * p["Kt"]]
-    t = np.linspace(0.0, 0.3, 300001)
+    t = np.linspace(0.0, 0.1, 100001)
     _, y = signal.step(signal.lti([p["Kt"] * volts], den), T=t)
     return t, y, p["Kt"] * volts / den[2]
 
@@ -178,6 +178,10 @@ def test_seed_closed_loop_step_meets_the_claim_and_regulates_to_4100_rpm(run):
 
 # -- protection (seed 000) --------------------------------------------------------------
 
+# the overload runs stop at 1 s: the meter trips at ~0.64 s and the speed has fallen back by ~0.65 s
+OVERLOAD = {"duration": 1.0}
+
+
 def _bank_balance_speed(rec, load, speed, current):
     """Speed where Kt * current balances the resistor-bank load (load/speed) * w plus friction."""
     p = rec.description["machine"]["parameters"]
@@ -187,7 +191,7 @@ def _bank_balance_speed(rec, load, speed, current):
 def test_overload_energy_meter_allows_overcurrent_then_trips_on_its_i2t(run):
     # the default load: a dynamo on a resistor bank taking 3 N m at 300 rad/s, which needs
     # (3 + B 300 + T_c) / Kt = 5.6 A, between I_r and the transient limit 2 I_r
-    result, rec = run("overload")
+    result, rec = run("overload", **OVERLOAD)
     pr = result.findings["metrics"]["protection"]
     cfg = _supervisor_config("overload")
     cur, lim, shaft = rec.topic("phase_currents"), rec.topic("protection_limits"), rec.topic("shaft")
@@ -212,7 +216,7 @@ def test_overload_energy_meter_allows_overcurrent_then_trips_on_its_i2t(run):
 
 
 def test_overload_plain_limiter_never_reaches_the_target(run):
-    result, rec = run("overload", energy_meter=False)
+    result, rec = run("overload", energy_meter=False, **OVERLOAD)
     pr = result.findings["metrics"]["protection"]
     I_r = pr["i_rated"]
     cur, lim, shaft = rec.topic("phase_currents"), rec.topic("protection_limits"), rec.topic("shaft")
@@ -227,15 +231,15 @@ def test_overload_plain_limiter_never_reaches_the_target(run):
     assert np.max(np.abs(cur.x)) <= 1.05 * I_r
     settled = cur.t > 0.1 + 0.02
     assert np.max(np.abs(cur.x[settled])) <= I_r + _noise_band(rec)
-    assert _mean(cur, "x", 0.5) == pytest.approx(I_r, abs=0.01)
+    assert _mean(cur, "x", 0.3) == pytest.approx(I_r, abs=0.01)
     # the energy meter run ends at the same speed once it has tripped (seed 000 Fig. 9)
-    meter, rec_m = run("overload")
+    meter, rec_m = run("overload", **OVERLOAD)
     assert meter.findings["metrics"]["protection"]["speed_end"] == pytest.approx(
         _mean(shaft, "velocity", shaft.t[-1] - 0.05), abs=1.0)
 
 
 def test_repeated_overload_trips_although_each_pulse_is_below_the_threshold(run):
-    result, rec = run("repeated_overload")
+    result, rec = run("repeated_overload", duration=1.2)   # trips in the third pulse, ~0.98 s
     pr = result.findings["metrics"]["protection"]
     cfg = _supervisor_config("repeated_overload")
     assert "t_trip" in pr

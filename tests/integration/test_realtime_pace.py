@@ -12,11 +12,10 @@ time (lockstep manages a few hundred periods/s here). So the runs use ``dt = 2 m
 current-loop bandwidth lowered to 400 rad/s (``omega_c * dt = 0.8``): 500 periods/s at
 ``real_time_factor`` 1, 1 000 at 2.
 
-What realtime mode does (drive_ros/node.py ``_realtime_steps``): on its 20 ms wall timer the
-plant steps every period that is due, all with the latest inputs received, without serving its
-subscriptions in between. The controller's commands therefore reach the machine only once per
-tick: a zero-order hold of ``0.02 * real_time_factor`` simulated seconds whatever ``dt`` is
-(``HOLD_PERIODS`` below). Closed-loop control tolerates a hold of a period or two, not ten.
+What realtime mode does (drive_ros/node.py ``_realtime_tick``): a wall timer at
+``dt / real_time_factor`` steps one period per tick with the latest inputs received, and the
+plant serves its subscriptions between ticks, so each period applies that period's latest
+command; if the graph cannot keep up, simulated time stretches (and the plant says so).
 """
 
 from __future__ import annotations
@@ -48,8 +47,8 @@ FINISHED = re.compile(r"finished: (\d+) periods, t = ([0-9.]+) s, ([0-9.]+) s wa
 
 
 def hold_periods(rtf: float) -> float:
-    """Periods the plant steps on one set of inputs (one wall tick)."""
-    return TICK_S * rtf / DT
+    """Periods the plant steps on one set of inputs: one, at any real-time factor."""
+    return 1.0
 
 
 def _scenario(duration: float) -> scenarios.Scenario:
@@ -129,9 +128,17 @@ def _samples_are_k_dt(run: PacedRun) -> None:
         assert np.array_equal(t, np.arange(n + 1) * DT_NS), f"{key}: stamps are not k * dt"
 
 
-def _final_speed(run: PacedRun) -> float:
+def _settled(run: PacedRun) -> None:
+    """No safe state, and over the last 30 % of the run the speed stays within 10 % of the
+    reference (a mean alone would let a limit cycle around the reference pass)."""
+    lim = run.rec.topic("protection_limits")
+    assert np.all(lim.y >= 0.5), "the supervisor put the rig in safe state"
     shaft = run.rec.topic("shaft")
-    return float(np.mean(shaft.velocity[shaft.t > 0.7 * run.duration]))
+    late = shaft.velocity[shaft.t > 0.7 * run.duration]
+    assert late.size
+    worst = float(np.max(np.abs(late - SPEED)))
+    assert worst <= 0.1 * SPEED, (f"speed not settled at {SPEED:g} rad/s: {late.min():.1f} .. "
+                                  f"{late.max():.1f} rad/s over the last 30 % of the run")
 
 
 def test_realtime_run_takes_duration_over_real_time_factor(rt1):
@@ -155,18 +162,10 @@ def test_speed_approaches_reference_when_the_hold_is_one_period(slow):
     assert hold_periods(slow.rtf) == pytest.approx(1.0)
     _band(slow)
     _samples_are_k_dt(slow)
-    lim = slow.rec.topic("protection_limits")
-    assert np.all(lim.y >= 0.5), "the supervisor put the rig in safe state"
-    assert _final_speed(slow) == pytest.approx(SPEED, rel=0.1)
+    _settled(slow)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "drive_ros/node.py _realtime_steps: on each 20 ms wall tick the plant steps all due periods "
-    "with the same latest inputs and serves no subscription in between, so the command is held "
-    "for 0.02 * real_time_factor simulated seconds (10 periods here): the current loop goes "
-    "unstable, the speed overshoots past omega_max and the supervisor latches the safe state"))
 def test_speed_approaches_reference_at_real_time_factor_1(rt1):
-    assert hold_periods(rt1.rtf) == pytest.approx(10.0)
-    lim = rt1.rec.topic("protection_limits")
-    assert np.all(lim.y >= 0.5), "the supervisor put the rig in safe state (overspeed)"
-    assert _final_speed(rt1) == pytest.approx(SPEED, rel=0.1)
+    # the plant steps one period per wall tick and serves its subscriptions in between,
+    # so each period applies that period's latest command
+    _settled(rt1)

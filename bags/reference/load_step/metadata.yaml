@@ -23,7 +23,8 @@ rosbag2_bagfile_information:
       \      use_protection: true\n  scenario:\n    package: drive_rig\n    executable:
       scenario\n    parameters:\n      dt: 0.0001\n      speed_profile: '{\"kind\"\
       : \"ramp\", \"t0\": 0.0, \"t1\": 0.05, \"v0\": 0.0, \"v1\": 200.0}'\n      load_profile:
-      '{\"kind\": \"step\", \"t0\": 0.15, \"before\": 0.0, \"after\": 1.5}'\n  supervisor:\n\
+      '{\"kind\": \"step\", \"t0\": 0.15, \"before\": 0.0, \"after\": 1.5}'\n    \
+      \  load_speed_gain: '{\"kind\": \"constant\", \"value\": 0.0}'\n  supervisor:\n\
       \    package: drive_protection\n    executable: supervisor\n    parameters:\n\
       \      dt: 0.0001\n      machine: festo_emms_as_70\n      machine_overrides:
       ''\n  load_torque_observer:\n    package: drive_estimators\n    executable:
@@ -33,7 +34,7 @@ rosbag2_bagfile_information:
     rig.namespace: /rig
     rig.recording: "lost_total: 0\ntopics:\n  /clock:\n    lost: 0\n    published:
       2501\n    written: 2501\n  /diagnostics:\n    lost: null\n    published: null\n\
-      \    written: 37\n  /rig/control/current_reference:\n    lost: 0\n    published:
+      \    written: 50\n  /rig/control/current_reference:\n    lost: 0\n    published:
       2501\n    written: 2501\n  /rig/control/speed_reference:\n    lost: 0\n    published:
       2502\n    written: 2502\n  /rig/control/voltage_command:\n    lost: 0\n    published:
       2501\n    written: 2501\n  /rig/estimators/load_torque:\n    lost: 0\n    published:
@@ -49,11 +50,11 @@ rosbag2_bagfile_information:
   files:
   - duration:
       nanoseconds: 250100000
-    message_count: 25053
+    message_count: 25066
     path: load_step.mcap
     starting_time:
       nanoseconds_since_epoch: 0
-  message_count: 25053
+  message_count: 25066
   relative_file_paths:
   - load_step.mcap
   ros_distro: rosbags
@@ -85,6 +86,39 @@ rosbag2_bagfile_information:
         RIHS01_d4829622288cbb443886e7ea94ea5671a3b1be6bab4ad04224432a65f7d7887a
   - message_count: 2501
     topic_metadata:
+      name: /rig/estimators/load_torque
+      offered_qos_profiles: "- avoid_ros_namespace_conventions: false\n  deadline:
+        {nsec: 0, sec: 0}\n  depth: 10000\n  durability: 2\n  history: 1\n  lifespan:
+        {nsec: 0, sec: 0}\n  liveliness: 1\n  liveliness_lease_duration: {nsec: 0,
+        sec: 0}\n  reliability: 1"
+      serialization_format: cdr
+      type: geometry_msgs/msg/WrenchStamped
+      type_description_hash: 
+        RIHS01_8dc3deaf06b2ab281f9f9a742a8961c328ca7cec16e3fd6586d3a5c83fa78f77
+  - message_count: 2502
+    topic_metadata:
+      name: /rig/load/torque_command
+      offered_qos_profiles: "- avoid_ros_namespace_conventions: false\n  deadline:
+        {nsec: 0, sec: 0}\n  depth: 10000\n  durability: 2\n  history: 1\n  lifespan:
+        {nsec: 0, sec: 0}\n  liveliness: 1\n  liveliness_lease_duration: {nsec: 0,
+        sec: 0}\n  reliability: 1"
+      serialization_format: cdr
+      type: geometry_msgs/msg/WrenchStamped
+      type_description_hash: 
+        RIHS01_8dc3deaf06b2ab281f9f9a742a8961c328ca7cec16e3fd6586d3a5c83fa78f77
+  - message_count: 2501
+    topic_metadata:
+      name: /clock
+      offered_qos_profiles: "- avoid_ros_namespace_conventions: false\n  deadline:
+        {nsec: 0, sec: 0}\n  depth: 10000\n  durability: 2\n  history: 1\n  lifespan:
+        {nsec: 0, sec: 0}\n  liveliness: 1\n  liveliness_lease_duration: {nsec: 0,
+        sec: 0}\n  reliability: 1"
+      serialization_format: cdr
+      type: rosgraph_msgs/msg/Clock
+      type_description_hash: 
+        RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
+  - message_count: 2501
+    topic_metadata:
       name: /rig/plant/shaft
       offered_qos_profiles: "- avoid_ros_namespace_conventions: false\n  deadline:
         {nsec: 0, sec: 0}\n  depth: 10000\n  durability: 2\n  history: 1\n  lifespan:
@@ -94,6 +128,28 @@ rosbag2_bagfile_information:
       type: sensor_msgs/msg/JointState
       type_description_hash: 
         RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
+  - message_count: 2501
+    topic_metadata:
+      name: /rig/plant/phase_currents
+      offered_qos_profiles: "- avoid_ros_namespace_conventions: false\n  deadline:
+        {nsec: 0, sec: 0}\n  depth: 10000\n  durability: 2\n  history: 1\n  lifespan:
+        {nsec: 0, sec: 0}\n  liveliness: 1\n  liveliness_lease_duration: {nsec: 0,
+        sec: 0}\n  reliability: 1"
+      serialization_format: cdr
+      type: geometry_msgs/msg/Vector3Stamped
+      type_description_hash: 
+        RIHS01_d4829622288cbb443886e7ea94ea5671a3b1be6bab4ad04224432a65f7d7887a
+  - message_count: 2501
+    topic_metadata:
+      name: /rig/control/voltage_command
+      offered_qos_profiles: "- avoid_ros_namespace_conventions: false\n  deadline:
+        {nsec: 0, sec: 0}\n  depth: 10000\n  durability: 2\n  history: 1\n  lifespan:
+        {nsec: 0, sec: 0}\n  liveliness: 1\n  liveliness_lease_duration: {nsec: 0,
+        sec: 0}\n  reliability: 1"
+      serialization_format: cdr
+      type: geometry_msgs/msg/Vector3Stamped
+      type_description_hash: 
+        RIHS01_d4829622288cbb443886e7ea94ea5671a3b1be6bab4ad04224432a65f7d7887a
   - message_count: 2502
     topic_metadata:
       name: /rig/control/speed_reference
@@ -116,72 +172,6 @@ rosbag2_bagfile_information:
       type: geometry_msgs/msg/Vector3Stamped
       type_description_hash: 
         RIHS01_d4829622288cbb443886e7ea94ea5671a3b1be6bab4ad04224432a65f7d7887a
-  - message_count: 2501
-    topic_metadata:
-      name: /clock
-      offered_qos_profiles: "- avoid_ros_namespace_conventions: false\n  deadline:
-        {nsec: 0, sec: 0}\n  depth: 10000\n  durability: 2\n  history: 1\n  lifespan:
-        {nsec: 0, sec: 0}\n  liveliness: 1\n  liveliness_lease_duration: {nsec: 0,
-        sec: 0}\n  reliability: 1"
-      serialization_format: cdr
-      type: rosgraph_msgs/msg/Clock
-      type_description_hash: 
-        RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
-  - message_count: 2501
-    topic_metadata:
-      name: /rig/control/voltage_command
-      offered_qos_profiles: "- avoid_ros_namespace_conventions: false\n  deadline:
-        {nsec: 0, sec: 0}\n  depth: 10000\n  durability: 2\n  history: 1\n  lifespan:
-        {nsec: 0, sec: 0}\n  liveliness: 1\n  liveliness_lease_duration: {nsec: 0,
-        sec: 0}\n  reliability: 1"
-      serialization_format: cdr
-      type: geometry_msgs/msg/Vector3Stamped
-      type_description_hash: 
-        RIHS01_d4829622288cbb443886e7ea94ea5671a3b1be6bab4ad04224432a65f7d7887a
-  - message_count: 2502
-    topic_metadata:
-      name: /rig/load/torque_command
-      offered_qos_profiles: "- avoid_ros_namespace_conventions: false\n  deadline:
-        {nsec: 0, sec: 0}\n  depth: 10000\n  durability: 2\n  history: 1\n  lifespan:
-        {nsec: 0, sec: 0}\n  liveliness: 1\n  liveliness_lease_duration: {nsec: 0,
-        sec: 0}\n  reliability: 1"
-      serialization_format: cdr
-      type: geometry_msgs/msg/WrenchStamped
-      type_description_hash: 
-        RIHS01_8dc3deaf06b2ab281f9f9a742a8961c328ca7cec16e3fd6586d3a5c83fa78f77
-  - message_count: 2501
-    topic_metadata:
-      name: /rig/control/current_reference
-      offered_qos_profiles: "- avoid_ros_namespace_conventions: false\n  deadline:
-        {nsec: 0, sec: 0}\n  depth: 10000\n  durability: 2\n  history: 1\n  lifespan:
-        {nsec: 0, sec: 0}\n  liveliness: 1\n  liveliness_lease_duration: {nsec: 0,
-        sec: 0}\n  reliability: 1"
-      serialization_format: cdr
-      type: geometry_msgs/msg/Vector3Stamped
-      type_description_hash: 
-        RIHS01_d4829622288cbb443886e7ea94ea5671a3b1be6bab4ad04224432a65f7d7887a
-  - message_count: 2501
-    topic_metadata:
-      name: /rig/estimators/load_torque
-      offered_qos_profiles: "- avoid_ros_namespace_conventions: false\n  deadline:
-        {nsec: 0, sec: 0}\n  depth: 10000\n  durability: 2\n  history: 1\n  lifespan:
-        {nsec: 0, sec: 0}\n  liveliness: 1\n  liveliness_lease_duration: {nsec: 0,
-        sec: 0}\n  reliability: 1"
-      serialization_format: cdr
-      type: geometry_msgs/msg/WrenchStamped
-      type_description_hash: 
-        RIHS01_8dc3deaf06b2ab281f9f9a742a8961c328ca7cec16e3fd6586d3a5c83fa78f77
-  - message_count: 2501
-    topic_metadata:
-      name: /rig/plant/phase_currents
-      offered_qos_profiles: "- avoid_ros_namespace_conventions: false\n  deadline:
-        {nsec: 0, sec: 0}\n  depth: 10000\n  durability: 2\n  history: 1\n  lifespan:
-        {nsec: 0, sec: 0}\n  liveliness: 1\n  liveliness_lease_duration: {nsec: 0,
-        sec: 0}\n  reliability: 1"
-      serialization_format: cdr
-      type: geometry_msgs/msg/Vector3Stamped
-      type_description_hash: 
-        RIHS01_d4829622288cbb443886e7ea94ea5671a3b1be6bab4ad04224432a65f7d7887a
   - message_count: 3
     topic_metadata:
       name: /rig/protection/status
@@ -193,7 +183,18 @@ rosbag2_bagfile_information:
       type: diagnostic_msgs/msg/DiagnosticArray
       type_description_hash: 
         RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-  - message_count: 37
+  - message_count: 2501
+    topic_metadata:
+      name: /rig/control/current_reference
+      offered_qos_profiles: "- avoid_ros_namespace_conventions: false\n  deadline:
+        {nsec: 0, sec: 0}\n  depth: 10000\n  durability: 2\n  history: 1\n  lifespan:
+        {nsec: 0, sec: 0}\n  liveliness: 1\n  liveliness_lease_duration: {nsec: 0,
+        sec: 0}\n  reliability: 1"
+      serialization_format: cdr
+      type: geometry_msgs/msg/Vector3Stamped
+      type_description_hash: 
+        RIHS01_d4829622288cbb443886e7ea94ea5671a3b1be6bab4ad04224432a65f7d7887a
+  - message_count: 50
     topic_metadata:
       name: /diagnostics
       offered_qos_profiles: "- avoid_ros_namespace_conventions: false\n  deadline:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import math
 
-from drive_core.errors import ParameterError
+from drive_core.errors import InputError, ParameterError
 from drive_core.machines import load_machine_with_overrides
 from drive_core.profiles import Profile
 from drive_core.stage import InputSpec, ParamSpec, Stage
@@ -55,6 +55,7 @@ class DCControllerStage(Stage):
         self.V_dc = self.spec.converter.V_dc
         self.enabled = True
         self.nan_from_ns = int(round(c["inject_nan_at"] * 1e9)) if c["inject_nan_at"] >= 0 else None
+        self.faults: list[str] = []
 
     def active_inputs(self):
         out = []
@@ -68,8 +69,8 @@ class DCControllerStage(Stage):
 
     def step(self, k, t_ns, inputs):
         i_a = inputs["phase_currents"]["x"]
-        shaft = inputs["shaft"]
-        omega_m = shaft["velocity"] if shaft["velocity"] is not None else math.nan
+        shaft = inputs.get("shaft")   # None: declared lost by the node
+        omega_m = shaft["velocity"] if shaft is not None and shaft["velocity"] is not None else math.nan
         ref = inputs.get("speed_reference")
         omega_ref = ref["velocity"] if ref is not None and ref["velocity"] is not None else 0.0
         limits = inputs.get("protection_limits")
@@ -84,12 +85,19 @@ class DCControllerStage(Stage):
             out_v, out_i = 0.0, 0.0
         else:
             self.enabled = True
-            if self.kind == "open_loop":
-                out = self.core.step(self.voltage_profile.value(t_ns * 1e-9))
-            else:
-                out = self.core.step_values(omega_ref=omega_ref, omega_m=omega_m, i_a=i_a,
-                                            i_max=i_max, V_dc=self.V_dc)
-            out_v, out_i = out.v_ref, out.i_ref
+            try:
+                if self.kind == "open_loop":
+                    out = self.core.step(self.voltage_profile.value(t_ns * 1e-9))
+                else:
+                    out = self.core.step_values(omega_ref=omega_ref, omega_m=omega_m, i_a=i_a,
+                                                i_max=i_max, V_dc=self.V_dc)
+                out_v, out_i = out.v_ref, out.i_ref
+            except InputError as exc:
+                # no valid measurement, no valid command: the plant refuses a non-finite
+                # command (gates blocked) and the supervisor trips on it -- the fail-safe path
+                self.faults.append(f"t = {t_ns * 1e-9:.6f} s: {exc}")
+                self.core.reset()
+                out_v, out_i = math.nan, math.nan
         if self.nan_from_ns is not None and t_ns >= self.nan_from_ns:
             out_v = math.nan
         return {"voltage_command": {"x": out_v, "y": 0.0, "z": 0.0},

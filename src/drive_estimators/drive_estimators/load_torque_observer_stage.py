@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+from drive_core.errors import InputError
 from drive_core.machines import load_machine_with_overrides
 from drive_core.stage import InputSpec, ParamSpec, Stage
 
@@ -27,7 +28,14 @@ class LoadTorqueObserverStage(Stage):
         c = self.config
         self.spec = load_machine_with_overrides(c["machine"], c["machine_overrides"])
         self.core = LoadTorqueObserver(self.spec.parameters, self.dt, c["bandwidth"])
+        self.faults: list[str] = []
 
     def step(self, k, t_ns, inputs):
-        est = self.core.step(inputs["phase_currents"]["x"], inputs["shaft"]["velocity"])
+        shaft = inputs.get("shaft")   # None: declared lost by the node
+        omega = shaft["velocity"] if shaft is not None and shaft["velocity"] is not None else math.nan
+        try:
+            est = self.core.step(inputs["phase_currents"]["x"], omega)
+        except InputError as exc:
+            self.faults.append(f"t = {t_ns * 1e-9:.6f} s: {exc}")
+            return {}   # no estimate for this period (nothing is published rather than a NaN)
         return {"load_torque_estimate": {"torque_z": est.T_L, "force_z": est.omega_m}}

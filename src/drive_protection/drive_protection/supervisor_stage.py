@@ -83,7 +83,8 @@ class SupervisorStage(Stage):
 
     def step(self, k, t_ns, inputs, last_seen=None, now=None):
         i_a = inputs["phase_currents"]["x"]
-        omega_m = inputs["shaft"]["velocity"]
+        shaft = inputs.get("shaft")   # None: declared lost by the node -> non-finite trip
+        omega_m = shaft["velocity"] if shaft is not None and shaft["velocity"] is not None else math.nan
         cmd = inputs.get("voltage_command")
         v_cmd = cmd["x"] if cmd is not None else None
         if self.pending_nan is not None:

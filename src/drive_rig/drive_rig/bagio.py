@@ -2089,3 +2089,17 @@ def compare_recordings(a: Recording, b: Recording, keys_fields, tolerance: float
             note = note or "stamps differ"
         out.append(SignalDiff(key, f, len(da), len(db), len(common), mx, tmax, tol, ok, note))
     return CompareReport(out)
+
+
+def bag_topics(path: str | os.PathLike) -> dict[str, int]:
+    """Topic names and message counts of a bag, from its metadata (nothing is decoded)."""
+    p, has_meta = _resolve_bag_dir(path, recover=True)
+    if not has_meta:
+        raise BagError(f"bag {p} has no metadata.yaml (unclosed recording?): "
+                       f"read it with read_bag(), which salvages what it can")
+    info = _load_metadata(p)
+    out = {}
+    for entry in info.get("topics_with_message_count", []) or []:
+        meta = entry.get("topic_metadata", {})
+        out[meta.get("name", "?")] = int(entry.get("message_count", 0))
+    return out

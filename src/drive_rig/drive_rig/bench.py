@@ -27,11 +27,31 @@ from .composed import ComposedRun
 _RATE = re.compile(r"finished: (\d+) periods, t = [0-9.]+ s, ([0-9.]+) s wall, ([0-9.]+) periods/s")
 
 
-def graph_steps_per_second(duration: float, record: bool, dt: float = 1e-4) -> dict:
+def minimal_loop(sc: scenarios.Scenario) -> scenarios.Scenario:
+    """The scenario with only the control loop: plant, controller and reference (no supervisor,
+    no observer, no load machine command)."""
+    import dataclasses
+
+    nodes = {}
+    for name in ("plant", "controller", "scenario"):
+        spec = sc.nodes[name]
+        cfg = dict(spec.config)
+        if name in ("plant", "controller"):
+            cfg["use_protection"] = False
+        if name == "plant":
+            cfg["use_load"] = False
+        nodes[name] = dataclasses.replace(spec, config=cfg)
+    return dataclasses.replace(sc, nodes=nodes)
+
+
+def graph_steps_per_second(duration: float, record: bool, dt: float = 1e-4,
+                           minimal: bool = False) -> dict:
     """Lockstep periods per wall second of the speed-step graph, from the plant's own count."""
     from .graph import run_graph
 
     sc = scenarios.make("speed_step", duration=duration, dt=dt)
+    if minimal:
+        sc = minimal_loop(sc)
     tmp = Path(tempfile.mkdtemp(prefix="rig-bench-"))
     bag = tmp / "bag" if record else None
     g = run_graph(sc, bag, log_dir=tmp / "logs")
@@ -61,6 +81,7 @@ def run_bench(duration: float = 3.0, quick: bool = False, dt: float = 1e-4) -> s
     sim_s = 0.2 if quick else 1.0
     results = {}
     results["pingpong_events"] = rclpy_pingpong_rate(duration_s=ping_s, executor="events")
+    results["graph_minimal"] = graph_steps_per_second(sim_s, record=False, dt=dt, minimal=True)
     results["graph"] = graph_steps_per_second(sim_s, record=False, dt=dt)
     results["graph_recorded"] = graph_steps_per_second(sim_s, record=True, dt=dt)
     results["pingpong_events_after"] = rclpy_pingpong_rate(duration_s=ping_s, executor="events")
@@ -69,11 +90,13 @@ def run_bench(duration: float = 3.0, quick: bool = False, dt: float = 1e-4) -> s
     rt = 0.5 * (results["pingpong_events"]["round_trips_per_s"]
                 + results["pingpong_events_after"]["round_trips_per_s"])
     g, gr = results["graph"]["steps_per_s"], results["graph_recorded"]["steps_per_s"]
+    gm = results["graph_minimal"]["steps_per_s"]
     c, ge = results["composed"]["sim_seconds_per_wall_second"], results["gem"]["sim_seconds_per_wall_second"]
     lines = [
         "rig bench (ratios measured side by side in this run)",
         f"  rclpy ping-pong, 2 processes, EventsExecutor: {rt:,.0f} round trips/s "
         f"({2 * rt:,.0f} hops/s)",
+        f"  lockstep loop, plant + controller + reference: {gm:,.0f} steps/s  -> {gm / rt:.2f} of ping-pong per hop",
         f"  lockstep graph, 5 node processes:           {g:,.0f} steps/s  -> {g / rt:.2f} of ping-pong per hop "
         f"(target >= 0.80)",
         f"  lockstep graph + recorder:                  {gr:,.0f} steps/s  -> {gr / rt:.2f} per hop",

@@ -48,8 +48,33 @@ def expected_subscribers(scenario: Scenario, record: bool) -> dict[str, dict[str
             for name, stage in stages.items()}
 
 
+SHELL_KEYS = {"expected_subscribers", "input_timeout", "diagnostics_period", "duration", "pace",
+              "real_time_factor", "exit_on_finish"}
+
+
+def with_overrides(scenario: Scenario, overrides: dict | None) -> Scenario:
+    """``scenario`` with per-node stage parameter overrides merged into its configs."""
+    import dataclasses
+
+    if not overrides:
+        return scenario
+    unknown = sorted(set(overrides) - set(scenario.nodes))
+    if unknown:
+        raise RigError(f"node overrides for unknown node(s) {', '.join(unknown)}; "
+                       f"the run has: {', '.join(scenario.nodes)}")
+    nodes = {}
+    for name, spec in scenario.nodes.items():
+        stage_part = {k: v for k, v in overrides.get(name, {}).items() if k not in SHELL_KEYS}
+        nodes[name] = dataclasses.replace(spec, config={**spec.config, **stage_part})
+    return dataclasses.replace(scenario, nodes=nodes)
+
+
 def params_document(scenario: Scenario, record: bool, overrides: dict | None = None) -> dict:
-    """The ``--params-file`` content: ``/<node>: ros__parameters: {...}``."""
+    """The ``--params-file`` content: ``/<node>: ros__parameters: {...}``.
+
+    Overrides are applied first, so the subscriber counts follow what the nodes will do.
+    """
+    scenario = with_overrides(scenario, overrides)
     expected = expected_subscribers(scenario, record)
     doc = {}
     for name, spec in scenario.nodes.items():
@@ -57,7 +82,7 @@ def params_document(scenario: Scenario, record: bool, overrides: dict | None = N
         params["expected_subscribers"] = ",".join(f"{k}={n}" for k, n in expected[name].items())
         if name == "plant":
             params.update(duration=scenario.duration, exit_on_finish=True)
-        params.update((overrides or {}).get(name, {}))
+        params.update({k: v for k, v in (overrides or {}).get(name, {}).items() if k in SHELL_KEYS})
         doc[f"/{name}"] = {"ros__parameters": params}
     return doc
 
@@ -70,6 +95,7 @@ def run_graph(scenario: Scenario, bag: Path | None, log_dir: Path | None = None,
     ``on_started(processes)`` is called once all processes are started (tests use it to
     kill a node mid-run).
     """
+    scenario = with_overrides(scenario, node_overrides)
     log_dir = Path(log_dir or tempfile.mkdtemp(prefix=f"rig-{scenario.name}-"))
     log_dir.mkdir(parents=True, exist_ok=True)
     lease = domain_id is None
@@ -87,7 +113,8 @@ def run_graph(scenario: Scenario, bag: Path | None, log_dir: Path | None = None,
             desc_file = log_dir / "description.yaml"
             desc_file.write_text(yaml.safe_dump(scenario.describe(), sort_keys=False))
             argv = resolve("drive_rig", "recorder") + [
-                "--ros-args", "-p", f"output:={bag}", "-p", f"description_file:={desc_file}"]
+                "--ros-args", "-p", f"output:={bag}", "-p", f"description_file:={desc_file}",
+                "-p", "expected_nodes:=" + ",".join(f"/{n}" for n in scenario.nodes)]
             logs["recorder"] = log_dir / "recorder.log"
             started["recorder"] = procs.start_process(argv, env, logs["recorder"])
         for name, spec in scenario.nodes.items():

@@ -49,7 +49,9 @@ class RecorderNode(Node):
         self.declare_parameter("description_file", "")
         self.declare_parameter("rig_namespace", "/rig")
         self.declare_parameter("topics", "")   # comma-separated keys; empty: every rig topic
-        self.declare_parameter("drain_timeout", 3.0)
+        self.declare_parameter("drain_timeout", 5.0)
+        # nodes whose final counts must arrive before the recording counts as complete
+        self.declare_parameter("expected_nodes", "")
         out = self.get_parameter("output").value
         if not out:
             raise RigError("recorder.output: give the bag directory to write (-p output:=bags/NAME)")
@@ -64,6 +66,9 @@ class RecorderNode(Node):
         keys = [k.strip() for k in self.get_parameter("topics").value.split(",") if k.strip()] \
             or [k for k in TOPICS if k != "description"]
         self.drain_timeout = float(self.get_parameter("drain_timeout").value)
+        self.expected_nodes = [n.strip() for n in self.get_parameter("expected_nodes").value.split(",")
+                               if n.strip()]
+        self.final_from: set[str] = set()
         self.writer = BagWriter(out, description=description, namespace=ns)
         self.written = defaultdict(int)
         self.published: dict[str, dict[str, int]] = {}   # node -> topic -> count
@@ -89,6 +94,8 @@ class RecorderNode(Node):
                           if kv.key.startswith("published:")}
                 if counts:
                     self.published[st.name] = counts
+                if any(kv.key == "final" and kv.value == "true" for kv in st.values):
+                    self.final_from.add(st.name)
 
     def published_totals(self) -> dict[str, int]:
         totals = defaultdict(int)
@@ -101,11 +108,13 @@ class RecorderNode(Node):
         """Drain until written matches published, record the comparison, close the bag."""
         end = time.monotonic() + self.drain_timeout
         while time.monotonic() < end:
-            ok, _ = completeness(self.published_totals(), dict(self.written))
+            ok, _ = completeness(self.published_totals(), dict(self.written),
+                                 self.expected_nodes, self.final_from)
             if ok:
                 break
             executor.spin_once(timeout_sec=0.05)
-        ok, report = completeness(self.published_totals(), dict(self.written))
+        ok, report = completeness(self.published_totals(), dict(self.written),
+                                  self.expected_nodes, self.final_from)
         self.writer.set_custom_data("rig.recording", yaml.safe_dump(report, sort_keys=True))
         self.writer.close()
         print(format_report(self.out, ok, report), flush=True)
@@ -114,6 +123,9 @@ class RecorderNode(Node):
 
 def format_report(path: str, ok: bool, report: dict) -> str:
     lines = [f"recorder: {'complete' if ok else 'INCOMPLETE'}: {path}"]
+    if report.get("missing_final"):
+        lines.append(f"  no final count from: {', '.join(report['missing_final'])} "
+                     f"(what they published is unknown)")
     for name, row in sorted(report["topics"].items()):
         pub = row["published"] if row["published"] is not None else "?"
         lines.append(f"  {name:42s} published {pub!s:>8}  written {row['written']:>8}"

@@ -7,13 +7,16 @@ from __future__ import annotations
 UNCOUNTED = ("/diagnostics",)
 
 
-def completeness(published: dict[str, int], written: dict[str, int]) -> tuple[bool, dict]:
+def completeness(published: dict[str, int], written: dict[str, int],
+                 expected_nodes=(), final_from=()) -> tuple[bool, dict]:
     """Compare per-topic counts; ``ok`` when no counted topic lost a message.
 
     Parameters
     ----------
     published : mapping topic name -> messages the publishers reported (sum over nodes)
     written : mapping topic name -> messages written to the bag
+    expected_nodes : names of the nodes whose final counts must have arrived
+    final_from : names of the nodes whose final counts did arrive
 
     Returns
     -------
@@ -29,4 +32,6 @@ def completeness(published: dict[str, int], written: dict[str, int]) -> tuple[bo
             lost = max(0, pub - wr)
             lost_total += lost
         rows[name] = {"published": pub, "written": wr, "lost": lost}
-    return lost_total == 0, {"topics": rows, "lost_total": lost_total}
+    missing = sorted(set(expected_nodes) - set(final_from))
+    return lost_total == 0 and not missing, {"topics": rows, "lost_total": lost_total,
+                                             "missing_final": missing}

@@ -14,10 +14,11 @@ from pathlib import Path
 
 import yaml
 
-from drive_core.errors import RigError
+from drive_core.errors import BagError, RigError
+from drive_core.topics import TOPICS
 
 from . import procs
-from .bagio import read_description
+from .bagio import bag_topics, read_description
 from .replay_node import DEFAULT_KEYS
 from .runner import resolve
 from .scenarios import STAGES, NodeSpec
@@ -61,6 +62,14 @@ def replay(bag: Path, run_nodes: list[str] | None = None, out: Path | None = Non
         keys = ["clock"] + sorted(k for k in consumers if k != "clock")
     else:
         keys = list(DEFAULT_KEYS)
+    present = bag_topics(bag)
+    ns = description.get("nodes", {}).get("plant", {}).get("parameters", {}).get("rig_namespace", "/rig")
+    for name, st in stages.items():
+        for spec in st.active_inputs():
+            t = TOPICS[spec.key].name(ns)
+            if not spec.optional and not present.get(t):
+                raise BagError(f"bag {bag} lacks required topic {t} (needed by {name}); "
+                               f"it has: {', '.join(sorted(present))}")
     record = out is not None
     log_dir = Path(log_dir or tempfile.mkdtemp(prefix="rig-replay-"))
     log_dir.mkdir(parents=True, exist_ok=True)
@@ -87,7 +96,8 @@ def replay(bag: Path, run_nodes: list[str] | None = None, out: Path | None = Non
             started["recorder"] = procs.start_process(
                 resolve("drive_rig", "recorder") + [
                     "--ros-args", "-p", f"output:={out}", "-p", f"description_file:={desc_file}",
-                    "-p", f"topics:={','.join(sorted(rec_keys))}"],
+                    "-p", f"topics:={','.join(sorted(rec_keys))}",
+                    "-p", "expected_nodes:=" + ",".join(f"/{n}" for n in specs)],
                 env, log_dir / "recorder.log")
         for name, spec in specs.items():
             started[name] = procs.start_process(

@@ -61,6 +61,15 @@ class ReplayNode(Node):
         self.first_t = None
         self.create_timer(0.02, self._tick)
 
+    def on_shutdown(self, timeout_s: float = 30.0) -> None:
+        """Stay until every subscriber acknowledged every replayed sample."""
+        from rclpy.duration import Duration
+
+        end = time.monotonic() + timeout_s
+        for name, pub in self.pubs.items():
+            if not pub.wait_for_all_acked(Duration(seconds=max(0.0, end - time.monotonic()))):
+                self.get_logger().warn(f"{name}: not every replayed sample was acknowledged")
+
     def _matched(self) -> bool:
         # /clock may legitimately have no subscriber; every other replayed topic needs its readers
         return all(p.get_subscription_count() >= self.min_subs

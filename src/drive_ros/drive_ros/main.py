@@ -50,10 +50,14 @@ def run(make_node, args=None, executor: str = "events") -> int:
         ex.add_node(node)
         while not stop["flag"] and not getattr(node, "done", False) and rclpy.ok():
             ex.spin_once(timeout_sec=0.05)
+        drain(node, ex)
         if hasattr(node, "on_shutdown"):
             node.on_shutdown()
         if hasattr(node, "publish_diagnostics"):
-            node.publish_diagnostics()
+            node.publish_diagnostics(final=True)
+            from rclpy.duration import Duration
+
+            node.diag_pub.wait_for_all_acked(Duration(seconds=2.0))
         end = time.monotonic() + LINGER_S
         while time.monotonic() < end and rclpy.ok():
             ex.spin_once(timeout_sec=0.02)
@@ -69,6 +73,23 @@ def run(make_node, args=None, executor: str = "events") -> int:
         for s, h in old.items():
             signal.signal(s, h)
     return code
+
+
+def drain(node, ex, idle_s: float = 0.3, limit_s: float = 10.0) -> None:
+    """Before going, process what has already arrived (a replay leaves a backlog).
+
+    Spins until the node's period counter ``k`` has not moved for ``idle_s``.
+    """
+    if not hasattr(node, "k"):
+        return
+    end = time.monotonic() + limit_s
+    last, since = node.k, time.monotonic()
+    while time.monotonic() < end and rclpy.ok():
+        ex.spin_once(timeout_sec=0.02)
+        if node.k != last:
+            last, since = node.k, time.monotonic()
+        elif time.monotonic() - since > idle_s:
+            break
 
 
 def stage_main(stage_cls, node_cls=None, args=None) -> None:

@@ -97,12 +97,25 @@ class StageNode(Node):
         self.wait_started = None
         self.t_ns = 0
         self.wall0 = None
+        if master:
+            if self.shell["pace"] not in ("lockstep", "realtime"):
+                raise ParameterError(f"{self.get_name()}.pace: lockstep or realtime, got {self.shell['pace']!r}")
+            if not self.shell["real_time_factor"] > 0:
+                raise ParameterError(f"{self.get_name()}.real_time_factor: must be > 0, got "
+                                     f"{self.shell['real_time_factor']!r}")
         self.create_timer(0.02, self._on_tick)
+        if master and self.shell["pace"] == "realtime":
+            # one period per tick, inputs handled between periods (a paced bench applies each
+            # period's latest command); if the graph cannot keep up, time stretches
+            period = max(self.stage.dt / self.shell["real_time_factor"], 5e-4)
+            self.create_timer(period, self._realtime_tick)
         self.create_timer(self.shell["diagnostics_period"], self.publish_diagnostics)
 
     # -- parameters -----------------------------------------------------------------
     def _declare(self, spec: ParamSpec):
-        desc = ParameterDescriptor(description=spec.description)
+        # dynamic typing: `-p duration:=1` (an integer) must reach the stage's own check,
+        # which accepts it for a float, instead of failing inside rclpy with a traceback
+        desc = ParameterDescriptor(description=spec.description, dynamic_typing=True)
         value = self.declare_parameter(spec.name, spec.default, desc).value
         return spec.coerce(value, self.get_name())
 
@@ -234,8 +247,7 @@ class StageNode(Node):
             self.wall0 = time.monotonic()
             self._advance()
             return
-        if self.master and self.shell["pace"] == "realtime" and not self.finished:
-            self._realtime_steps()
+        if self.master and self.shell["pace"] == "realtime":
             return
         if self.wait_started is not None and not self.finished:
             started, missing = self.wait_started
@@ -251,18 +263,21 @@ class StageNode(Node):
                 self.wait_started = None
                 self._advance()
 
-    def _realtime_steps(self) -> None:
+    def _realtime_tick(self) -> None:
+        if not self.ready or self.finished:
+            return
         due = int((time.monotonic() - self.wall0) * self.shell["real_time_factor"] / self.stage.dt)
-        while self.k < due:
-            t_k = self._period_stamp(self.k)
-            if self._master_done(t_k):
-                return
-            inputs = {}
-            for spec in self.inputs:
-                box = self.inbox[spec.key]
-                inputs[spec.key] = self.latest.get(spec.key)
-                box.clear()
-            self._do_step(t_k, inputs)
+        if self.k >= due:
+            return
+        t_k = self._period_stamp(self.k)
+        if self._master_done(t_k):
+            return
+        inputs = {spec.key: self.latest.get(spec.key) for spec in self.inputs}
+        for box in self.inbox.values():
+            box.clear()
+        self._do_step(t_k, inputs)
+        if due - self.k > 10 and self.health[0] == OK:
+            self.health = (WARN, f"cannot keep up with real time: {due - self.k} periods behind")
 
     def on_shutdown(self, timeout_s: float = 4.0) -> None:
         """Before the node goes: wait until every subscriber acknowledged every sample.
@@ -279,9 +294,11 @@ class StageNode(Node):
                 self.get_logger().warn(f"{key}: not every sample was acknowledged within {timeout_s:.0f} s")
 
     # -- health ---------------------------------------------------------------------
-    def publish_diagnostics(self) -> None:
+    def publish_diagnostics(self, final: bool = False) -> None:
         level, message = self.health
         values = {"k": str(self.k), "t": f"{self.t_ns * 1e-9:.9f}"}
+        if final:
+            values["final"] = "true"     # the recorder's completeness check waits for this
         for key in self.pubs:
             values[f"published:{topic(key).name(self.ns)}"] = str(self.published[key])
         if self.lost:
