@@ -102,14 +102,13 @@ def test_replayed_observer_reproduces_the_recorded_estimate_exactly(rec, tmp_pat
     assert "recorder: complete" in summary, summary
     again = read_bag(out)
     assert again.description.get("replayed_nodes") == ["load_torque_observer"]
-    # (not asserted: that the new bag also holds every republished input. The replay starts
-    # once each topic has one subscriber, observer or recorder, and the recorder is stopped
-    # without knowing the replayed counts, so under load the head or the tail of
-    # /clock, phase_currents or shaft can be missing while it still reports complete)
+    # the new bag holds every republished input, head and tail (the replay waits for all
+    # subscribers, observer and recorder, and for their acknowledgements)
+    for key in ("clock", "phase_currents", "shaft"):
+        assert np.array_equal(again.topic(key).t_ns, rec.topic(key).t_ns), key
     n_est = len(again.topic("load_torque_estimate"))
-    assert n_est == N, (f"the replayed observer published {n_est} of {N} estimates: replay() "
-                        f"stopped it 0.5 s after the last message was sent, before it had "
-                        f"worked through its input queue\n{summary}")
+    assert n_est == N, (f"the replayed observer published {n_est} of {N} estimates (stopped "
+                        f"before it had worked through its input queue?)\n{summary}")
     report = compare_recordings(rec, again, [("load_torque_estimate", "torque_z"),
                                              ("load_torque_estimate", "force_z")], tolerance=0.0)
     assert report.ok, str(report)

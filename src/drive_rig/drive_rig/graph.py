@@ -98,6 +98,8 @@ def run_graph(scenario: Scenario, bag: Path | None, log_dir: Path | None = None,
     scenario = with_overrides(scenario, node_overrides)
     log_dir = Path(log_dir or tempfile.mkdtemp(prefix=f"rig-{scenario.name}-"))
     log_dir.mkdir(parents=True, exist_ok=True)
+    if domain_id is None:
+        domain_id = procs.domain_from_env()   # the user's domain if set, else a private one
     lease = domain_id is None
     did = procs.free_domain_id() if lease else domain_id
     env = procs.clean_env(did)

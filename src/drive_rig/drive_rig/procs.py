@@ -94,6 +94,12 @@ def _lock_dir() -> Path:
     return LOCK_DIR
 
 
+def domain_from_env() -> int | None:
+    """``ROS_DOMAIN_ID`` of this environment, if set (a user's own graph lives there)."""
+    value = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    return int(value) if value.isdigit() else None
+
+
 def free_domain_id() -> int:
     """Lease a ROS domain id in 1..101 that no other caller holds.
 

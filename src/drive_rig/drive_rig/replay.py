@@ -46,7 +46,7 @@ def node_specs_from_description(description: dict, names: list[str]) -> dict[str
 
 def replay(bag: Path, run_nodes: list[str] | None = None, out: Path | None = None,
            rate: float = 0.0, topics: str | None = None, timeout: float = 600.0,
-           log_dir: Path | None = None) -> str:
+           log_dir: Path | None = None, domain_id: int | None = None) -> str:
     """Replay ``bag``; run ``run_nodes`` against it; record into ``out``. Returns a summary."""
     bag = Path(bag)
     description = read_description(bag)           # BagError if missing / not a bag
@@ -73,7 +73,10 @@ def replay(bag: Path, run_nodes: list[str] | None = None, out: Path | None = Non
     record = out is not None
     log_dir = Path(log_dir or tempfile.mkdtemp(prefix="rig-replay-"))
     log_dir.mkdir(parents=True, exist_ok=True)
-    did = procs.free_domain_id()
+    if domain_id is None:
+        domain_id = procs.domain_from_env()   # the user's domain if set, else a private one
+    lease = domain_id is None
+    did = procs.free_domain_id() if lease else domain_id
     env = procs.clean_env(did)
     params = {}
     for name, st in stages.items():
@@ -130,7 +133,8 @@ def replay(bag: Path, run_nodes: list[str] | None = None, out: Path | None = Non
             procs.stop_process(started["replay"], timeout=5.0)
         if "recorder" in started:
             procs.stop_process(started["recorder"], timeout=15.0)
-        procs.release_domain_id(did)
+        if lease:
+            procs.release_domain_id(did)
     lines = [f"replayed {bag} ({', '.join(keys)}) in {time.monotonic() - t0:.1f} s"]
     if specs:
         lines.append(f"  ran: {', '.join(specs)}")

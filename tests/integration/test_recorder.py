@@ -1,0 +1,44 @@
+"""The recorder closes a readable bag on SIGTERM and SIGINT, and says what it wrote."""
+
+import signal
+import time
+from pathlib import Path
+
+import pytest
+
+from drive_rig import procs
+from drive_rig.bagio import read_bag
+
+pytestmark = pytest.mark.integration
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_recorder_closes_the_bag_on_a_signal(tmp_path, sig):
+    did = procs.free_domain_id()
+    try:
+        env = procs.clean_env(did)
+        desc = tmp_path / "desc.yaml"
+        desc.write_text("scenario: by_hand\nseed: 7\n")
+        bag = tmp_path / "bag"
+        rec = procs.start_process([procs.python_executable(), "-m", "drive_rig.cli", "record",
+                                   "-o", str(bag), "--description", str(desc)],
+                                  env, tmp_path / "recorder.log")
+        # something to record: the committed reference bag, republished
+        ref = Path(__file__).resolve().parents[2] / "bags" / "reference" / "load_step"
+        rp = procs.start_process([procs.python_executable(), "-m", "drive_rig.cli", "replay", str(ref),
+                                  "--topics", "clock,phase_currents,shaft"],
+                                 env, tmp_path / "replay.log")
+        rp.wait(timeout=120)
+        assert rp.returncode == 0, (tmp_path / "replay.log").read_text()
+        time.sleep(1.0)
+        rec.send_signal(sig)
+        rec.wait(timeout=30)
+        out = (tmp_path / "recorder.log").read_text()
+        assert "recorder: " in out and "Traceback" not in out, out
+        r = read_bag(bag)
+        assert r.description["seed"] == 7
+        n = len(read_bag(ref, topics=["phase_currents"]).topic("phase_currents").t)
+        assert len(r.topic("phase_currents").t) == n      # every replayed sample
+        assert "rig.recording" in r.custom_data
+    finally:
+        procs.release_domain_id(did)
