@@ -107,11 +107,14 @@ def replay(bag: Path, run_nodes: list[str] | None = None, out: Path | None = Non
                 resolve(spec.package, spec.executable) + [
                     "--ros-args", "--params-file", str(params_file), "-r", f"__node:={name}"],
                 env, log_dir / f"{name}.log")
-        min_subs = 1 if (record or stages) else 0
+        # every consumer of a replayed topic (the nodes, the recorder) must be matched first
+        # (replaying for someone else's nodes: wait up to match_timeout for one reader each)
+        wait = ["-p", "expected_subscribers:=" + ",".join(
+            f"{k}={consumers.get(k, 0) + (1 if record else 0)}" for k in keys)] if (record or stages) else []
         started["replay"] = procs.start_process(
             resolve("drive_rig", "replay") + [
                 "--ros-args", "-p", f"bag:={bag}", "-p", f"topics:={','.join(keys)}",
-                "-p", f"rate:={float(rate)}", "-p", f"min_subscribers:={min_subs}"],
+                "-p", f"rate:={float(rate)}"] + wait,
             env, log_dir / "replay.log")
         rp = started["replay"]
         deadline = time.monotonic() + timeout

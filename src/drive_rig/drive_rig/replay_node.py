@@ -38,6 +38,7 @@ class ReplayNode(Node):
         self.declare_parameter("rate", 0.0)          # 0: as fast as flow control allows
         self.declare_parameter("rig_namespace", "/rig")
         self.declare_parameter("min_subscribers", 1)  # wait for this many on each replayed topic
+        self.declare_parameter("expected_subscribers", "")  # per topic 'key=n,...' (overrides the above)
         self.declare_parameter("match_timeout", 10.0)
         bag = self.get_parameter("bag").value
         if not bag:
@@ -53,7 +54,12 @@ class ReplayNode(Node):
         self.pubs = {n: self.create_publisher(ros_type(t.msg_type), n, REPLAY_QOS)
                      for n, t in names.items()}
         self.rate = float(self.get_parameter("rate").value)
-        self.min_subs = int(self.get_parameter("min_subscribers").value)
+        self.min_subs = {n: int(self.get_parameter("min_subscribers").value) for n in names}
+        for item in filter(None, (x.strip() for x in self.get_parameter("expected_subscribers").value.split(","))):
+            key, _, count = item.partition("=")
+            if key not in TOPICS or not count.strip().isdigit():
+                raise RigError(f"replay.expected_subscribers: bad item {item!r}")
+            self.min_subs[TOPICS[key].name(ns)] = int(count)
         self.match_deadline = time.monotonic() + float(self.get_parameter("match_timeout").value)
         self.count = 0
         self.done = False
@@ -72,8 +78,7 @@ class ReplayNode(Node):
 
     def _matched(self) -> bool:
         # /clock may legitimately have no subscriber; every other replayed topic needs its readers
-        return all(p.get_subscription_count() >= self.min_subs
-                   for n, p in self.pubs.items() if n != "/clock")
+        return all(p.get_subscription_count() >= self.min_subs.get(n, 0) for n, p in self.pubs.items())
 
     def _tick(self) -> None:
         if self.done:

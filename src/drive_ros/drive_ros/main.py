@@ -75,10 +75,12 @@ def run(make_node, args=None, executor: str = "events") -> int:
     return code
 
 
-def drain(node, ex, idle_s: float = 0.3, limit_s: float = 10.0) -> None:
+def drain(node, ex, idle_s: float = 0.5, limit_s: float = 20.0) -> None:
     """Before going, process what has already arrived (a replay leaves a backlog).
 
-    Spins until the node's period counter ``k`` has not moved for ``idle_s``.
+    Spins until nothing is waiting in the node's inbox and its period counter ``k`` has
+    not moved for ``idle_s`` (a starved process may pause longer than that with work
+    left, hence the inbox test), or ``limit_s`` at most.
     """
     if not hasattr(node, "k"):
         return
@@ -88,7 +90,7 @@ def drain(node, ex, idle_s: float = 0.3, limit_s: float = 10.0) -> None:
         ex.spin_once(timeout_sec=0.02)
         if node.k != last:
             last, since = node.k, time.monotonic()
-        elif time.monotonic() - since > idle_s:
+        elif time.monotonic() - since > idle_s and not node.pending():
             break
 
 

@@ -38,7 +38,8 @@ SHELL_PARAMS = (
     ParamSpec("expected_subscribers", "",
               "per output 'key=n,key=n': wait until each output has n matched subscribers "
               "before publishing (default 1 each)"),
-    ParamSpec("input_timeout", 2.0, "wall-clock seconds to wait for an input before declaring it lost"),
+    ParamSpec("input_timeout", 5.0, "wall-clock seconds to wait for an input before declaring it lost "
+              "(three times that for the first periods: discovery)"),
     ParamSpec("diagnostics_period", 1.0, "wall-clock seconds between /diagnostics reports"),
 )
 MASTER_PARAMS = (
@@ -251,7 +252,9 @@ class StageNode(Node):
             return
         if self.wait_started is not None and not self.finished:
             started, missing = self.wait_started
-            if time.monotonic() - started > self.shell["input_timeout"]:
+            # the first periods also wait out discovery, which can take seconds under load
+            allowance = self.shell["input_timeout"] * (3.0 if self.k < 2 else 1.0)
+            if time.monotonic() - started > allowance:
                 for key in missing:
                     self.lost.add(key)
                 msg = (f"input(s) {', '.join(missing)} lost: nothing for period "
@@ -278,6 +281,13 @@ class StageNode(Node):
         self._do_step(t_k, inputs)
         if due - self.k > 10 and self.health[0] == OK:
             self.health = (WARN, f"cannot keep up with real time: {due - self.k} periods behind")
+
+    def pending(self) -> bool:
+        """Inputs received for periods not processed yet (a reactive node's backlog)."""
+        if self.master or self.finished:
+            return False
+        t_k = self._period_stamp(self.k)
+        return t_k is not None   # a primary stamp beyond the last processed period exists
 
     def on_shutdown(self, timeout_s: float = 4.0) -> None:
         """Before the node goes: wait until every subscriber acknowledged every sample.
