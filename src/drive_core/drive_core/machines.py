@@ -163,7 +163,62 @@ class LoadParams(_Validated):
     T_max: float = _param("N m", ">0", "load machine torque limit", 10.0)
 
 
-MACHINE_TYPES: dict[str, type] = {"dc": DCMachineParams}
+@dataclass(frozen=True)
+class InductionMachineParams(_Validated):
+    """Squirrel-cage induction machine, T-equivalent circuit per phase (contract keys).
+
+    Stator ``Rs``, rotor ``Rr`` (referred to the stator), leakage ``Lls``/``Llr``,
+    magnetising ``Lm``; ``Ls = Lls + Lm``, ``Lr = Llr + Lm``. Resistances at the reference
+    temperature ``T_ref``; ``p`` pole pairs.
+    """
+
+    Rs: float = _param("ohm", ">0", "stator resistance per phase at T_ref")
+    Rr: float = _param("ohm", ">0", "rotor resistance per phase referred to the stator, at T_ref")
+    Lls: float = _param("H", ">0", "stator leakage inductance")
+    Llr: float = _param("H", ">0", "rotor leakage inductance referred to the stator")
+    Lm: float = _param("H", ">0", "magnetising inductance")
+    p: int = _param("-", "int>0", "pole pairs")
+    J: float = _param("kg m^2", ">0", "inertia of the rotor and coupled load machine")
+    B: float = _param("N m s/rad", ">=0", "viscous friction coefficient")
+    T_coulomb: float = _param("N m", ">=0", "Coulomb (sliding) friction torque", 0.0)
+    T_static: float = _param("N m", ">=0", "static (breakaway) friction torque, >= T_coulomb", 0.0)
+    T_ref: float = _param("degC", "any", "temperature at which Rs and Rr are given", 20.0)
+
+    @property
+    def Ls(self) -> float:
+        return self.Lls + self.Lm
+
+    @property
+    def Lr(self) -> float:
+        return self.Llr + self.Lm
+
+    @property
+    def T_breakaway(self) -> float:
+        return max(self.T_static, self.T_coulomb)
+
+
+@dataclass(frozen=True)
+class PMSMParams(_Validated):
+    """Permanent-magnet synchronous machine in the rotor (dq) frame (contract keys).
+
+    ``psi_pm`` is the fundamental magnet flux linkage (amplitude-invariant), ``p`` pole
+    pairs, ``Ns`` stator slots (cogging orders are multiples of the slot count per
+    mechanical revolution).
+    """
+
+    R: float = _param("ohm", ">0", "stator resistance per phase")
+    Ld: float = _param("H", ">0", "d-axis inductance")
+    Lq: float = _param("H", ">0", "q-axis inductance")
+    psi_pm: float = _param("V s", ">0", "magnet flux linkage (fundamental)")
+    p: int = _param("-", "int>0", "pole pairs")
+    J: float = _param("kg m^2", ">0", "inertia of the rotor and coupled load machine")
+    B: float = _param("N m s/rad", ">=0", "viscous friction coefficient")
+    Ns: int | None = _param("-", "int>0", "stator slots", None)
+    T_coulomb: float = _param("N m", ">=0", "Coulomb (sliding) friction torque", 0.0)
+
+
+MACHINE_TYPES: dict[str, type] = {"dc": DCMachineParams, "induction": InductionMachineParams,
+                                  "pmsm": PMSMParams}
 
 
 @dataclass(frozen=True)
