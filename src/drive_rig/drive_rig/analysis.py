@@ -72,6 +72,10 @@ def _seed002(scenario, rec, t, w, cfg, out):
     for name, a, b, c in rows:
         table.append(f"| {name} | {fmt(name, a)} | {fmt(name, b)} | {fmt(name, c)} |")
     out["table"] = "\n".join(table)
+    out["seed002_tf"] = {"num": list(map(float, num)), "den": list(map(float, den)),
+                         "amplitude": float(cfg["input"]), "t0": float(meas["t_step"]),
+                         "reference": cfg["input"] if cfg["kind"] == "closed" else None,
+                         "kind": cfg["kind"]}
     out["metrics"]["seed002_prediction"] = pred.to_dict()
     out["metrics"]["seed002_claimed"] = claimed
     ratio = claimed.get("rise_time", math.nan) / pred.rise_time if pred.rise_time else math.nan

@@ -36,6 +36,7 @@ class ExperimentResult:
     mode: str
     bag: Path
     png: Path | None = None
+    step_png: Path | None = None
     report: Path | None = None
     findings: dict = field(default_factory=dict)
     recorder_report: str = ""
@@ -47,6 +48,8 @@ class ExperimentResult:
                  f"  bag:    {self.bag}"]
         if self.png:
             lines.append(f"  figure: {self.png}")
+        if self.step_png:
+            lines.append(f"  figure: {self.step_png}")
         if self.report:
             lines.append(f"  report: {self.report}")
         for line in self.findings.get("lines", []):
@@ -114,7 +117,12 @@ def run_experiment(name: str, params: dict | None = None, mode: str = "graph",
         from .plots import plot_recording
 
         result.png = bag.with_suffix(".png") if bag.suffix == "" else bag.parent / (bag.name + ".png")
-        plot_recording(read_bag(bag), result.png, title=scenario.title)
+        rec = read_bag(bag)
+        plot_recording(rec, result.png, title=scenario.title)
+        tf = result.findings.get("seed002_tf")
+        if tf:
+            result.step_png = bag.parent / (bag.name + ".step.png")
+            _plot_seed_step(rec, tf, result, scenario, result.step_png)
     result.report = bag.parent / (bag.name + ".md")
     result.report.write_text(report_markdown(scenario, result))
     result.ok = result.ok and result.findings.get("ok", True)
@@ -126,6 +134,8 @@ def report_markdown(scenario: scenarios.Scenario, result: ExperimentResult) -> s
              f"- bag: `{result.bag.name}`", f"- parameters: `{scenario.parameters}`", ""]
     if result.png:
         lines += [f"![{scenario.name}]({result.png.name})", ""]
+    if result.step_png:
+        lines += [f"![{scenario.name}: recording vs seed 002 eq. (3)]({result.step_png.name})", ""]
     for line in result.findings.get("lines", []):
         lines.append(f"- {line}")
     if result.findings.get("table"):
@@ -133,3 +143,25 @@ def report_markdown(scenario: scenarios.Scenario, result: ExperimentResult) -> s
     if result.recorder_report:
         lines += ["", "```", result.recorder_report, "```"]
     return "\n".join(lines) + "\n"
+
+
+def _plot_seed_step(rec, tf: dict, result: ExperimentResult, scenario, out: Path) -> None:
+    """The recorded speed step beside what seed 002's own transfer function predicts."""
+    import numpy as np
+
+    from .metrics import StepMetrics, transfer_function_step
+    from .plots import plot_step_comparison
+
+    shaft = rec.topic("shaft")
+    sel = shaft.t >= tf["t0"]
+    t_end = float(shaft.t[-1] - tf["t0"])
+    t_pred, y_pred = transfer_function_step(np.array(tf["num"]), np.array(tf["den"]), t_end,
+                                            amplitude=tf["amplitude"])
+    m = result.findings["metrics"]
+    plot_step_comparison(shaft.t[sel] - tf["t0"], shaft.velocity[sel], t_pred, y_pred, out,
+                         reference=tf["reference"],
+                         measured_metrics=StepMetrics(**m["step"]),
+                         predicted_metrics=StepMetrics(**m["seed002_prediction"]),
+                         title=f"{scenario.title}: recording vs seed 002 eq. (3)",
+                         labels=("rig recording", "seed eq. (3)" if tf["kind"] == "open"
+                                 else "eq. (3) with the same PID"))
