@@ -102,9 +102,16 @@ class Stage:
         """The inputs this configuration uses (subclasses drop disabled ones)."""
         return tuple(self.INPUTS)
 
+    def inputs_used(self) -> tuple:
+        """:meth:`active_inputs`, computed once (the configuration does not change)."""
+        cached = self.__dict__.get("_inputs_used")
+        if cached is None:
+            cached = self.__dict__["_inputs_used"] = tuple(self.active_inputs())
+        return cached
+
     def missing(self, k: int, available: Mapping[str, Any]) -> list[str]:
         """Inputs still to wait for at step ``k`` given those ``available``."""
-        return [i.key for i in self.active_inputs()
+        return [i.key for i in self.inputs_used()
                 if not i.optional and k - i.lag >= 0 and i.key not in available]
 
     def initial_outputs(self) -> dict[str, dict]:

@@ -47,7 +47,7 @@ class ComposedRun:
 
     def _gather(self, stage: Stage, k: int) -> dict:
         avail = {}
-        for spec in stage.active_inputs():
+        for spec in stage.inputs_used():
             j = k - spec.lag
             if j < 0:
                 continue
@@ -76,7 +76,7 @@ class ComposedRun:
                     avail = self._gather(s, k)
                     if s.missing(k, avail):
                         continue
-                    outputs = s.step(k, t_k, {i.key: avail.get(i.key) for i in s.active_inputs()})
+                    outputs = s.step(k, t_k, {i.key: avail.get(i.key) for i in s.inputs_used()})
                     self._emit(t_k + self.dt_ns if s.leading else t_k, outputs, sink)
                     pending.remove(s)
                     progressed = True
@@ -91,7 +91,7 @@ class ComposedRun:
             if missing:
                 raise RigError(f"composed run: the plant misses {', '.join(missing)} at "
                                f"t = {t_k * 1e-9:.6f} s (is a stage producing it missing?)")
-            outputs = self.master.step(k, t_k, {i.key: avail.get(i.key) for i in self.master.active_inputs()})
+            outputs = self.master.step(k, t_k, {i.key: avail.get(i.key) for i in self.master.inputs_used()})
             self._emit(t_k + self.dt_ns, outputs, sink)
             # keep two periods: the largest lag is one
             if k >= 2:

@@ -81,7 +81,7 @@ class StageNode(Node):
         self.diag_pub = self.create_publisher(ros_type(topic("diagnostics").msg_type),
                                               topic_name("diagnostics"), qos_for("diagnostics"))
         # inputs, filed by stamp
-        self.inputs = self.stage.active_inputs()
+        self.inputs = self.stage.inputs_used()
         self.inbox: dict[str, dict[int, dict]] = {i.key: {} for i in self.inputs}
         self.latest: dict[str, dict] = {}
         self.subs = []
