@@ -117,8 +117,8 @@ def _load_step(scenario, rec, t, w, cfg, out):
         final = float(np.mean(_at(est.t, est.torque_z, t_end - 0.05, t_end + 1)))
         before = float(np.mean(_at(est.t, est.torque_z, t0 - 0.05, t0)))
         out["metrics"]["load_step"].update(estimate_before=before, estimate_after=final)
-        line += (f"; observer estimate {before:.3g} -> {final:.3g} N m (the step is {load:g} N m "
-                 f"on top of friction)")
+        line += (f"; observer estimate {before:.3g} -> {final:.3g} N m (applied: {load:g} N m; "
+                 f"the observer models the friction, so it estimates the external load alone)")
     out["lines"].append(line)
 
 

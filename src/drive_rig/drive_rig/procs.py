@@ -80,6 +80,9 @@ def clean_env(domain_id: int, extra: Mapping[str, str] | None = None) -> dict[st
     env["ROS_DOMAIN_ID"] = str(domain_id)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONUNBUFFERED"] = "1"
+    from drive_ros import with_fastdds_profile   # the rig's reliable-writer heartbeat
+
+    env = with_fastdds_profile(env)
     if extra:
         env.update({str(k): str(v) for k, v in extra.items()})
     return env

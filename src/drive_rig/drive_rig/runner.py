@@ -66,5 +66,7 @@ def list_executables() -> dict[str, list[str]]:
 
 def exec_node(package: str, executable: str, args: list[str]) -> None:
     """Replace this process with the node (signals go straight to it)."""
+    from drive_ros import with_fastdds_profile
+
     argv = resolve(package, executable) + list(args)
-    os.execv(argv[0], argv)
+    os.execve(argv[0], argv, with_fastdds_profile(os.environ))
