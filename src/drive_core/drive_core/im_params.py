@@ -150,15 +150,15 @@ class LadderParams(_Validated):
     (:func:`drive_plant.deep_bar.fit_ladder`; ``tests/unit/test_deep_bar.py`` refits).
     """
 
-    R1a: float = _param("ohm/m", ">0", "section 1 shunt resistance, port side", 4.0e-3)
-    R1b: float = _param("ohm/m", ">0", "section 1 shunt resistance, far side", 4.0e-3)
-    R2a: float = _param("ohm/m", ">0", "section 2 shunt resistance, port side", 4.0e-3)
-    R2b: float = _param("ohm/m", ">0", "section 2 shunt resistance, far side", 4.0e-3)
-    R3a: float = _param("ohm/m", ">0", "section 3 shunt resistance, port side", 4.0e-3)
-    R3b: float = _param("ohm/m", ">0", "section 3 shunt resistance, far side", 4.0e-3)
-    L1: float = _param("H/m", ">0", "section 1 series inductance", 1.0e-6)
-    L2: float = _param("H/m", ">0", "section 2 series inductance", 1.0e-6)
-    L3: float = _param("H/m", ">0", "section 3 series inductance", 1.0e-6)
+    R1a: float = _param("ohm/m", ">0", "section 1 shunt resistance, port side", 1.148183e-02)
+    R1b: float = _param("ohm/m", ">0", "section 1 shunt resistance, far side", 6.599105e-03)
+    R2a: float = _param("ohm/m", ">0", "section 2 shunt resistance, port side", 8.984082e-03)
+    R2b: float = _param("ohm/m", ">0", "section 2 shunt resistance, far side", 2.962198e-03)
+    R3a: float = _param("ohm/m", ">0", "section 3 shunt resistance, port side", 2.609562e-03)
+    R3b: float = _param("ohm/m", ">0", "section 3 shunt resistance, far side", 3.883208e-03)
+    L1: float = _param("H/m", ">0", "section 1 series inductance", 9.865760e-07)
+    L2: float = _param("H/m", ">0", "section 2 series inductance", 3.747451e-06)
+    L3: float = _param("H/m", ">0", "section 3 series inductance", 2.799595e-07)
     T_ref: float = _param("degC", "any", "temperature of the resistances", 20.0)
 
     @property
