@@ -162,7 +162,9 @@ def plot_recording(rec, out_png: str | os.PathLike, title: str | None = None) ->
                 t, y = _decimate(*enable[0][0])
                 ax2.step(t, y, where="post", color="tab:green", linewidth=1.0, label="torque enable")
                 ax2.set_ylabel("enable [1/0]")
-                ax2.set_ylim(-0.1, 1.1)
+                # enable = 1 sits at 2/3 of the panel, well apart from the meter's trip line
+                ax2.set_ylim(-0.25, 1.5)
+                ax2.set_yticks([0, 1])
                 handles = ax2.get_legend_handles_labels()
             h, lab = ax.get_legend_handles_labels()
             if handles:
@@ -178,6 +180,16 @@ def plot_recording(rec, out_png: str | os.PathLike, title: str | None = None) ->
                 else:
                     _line(ax, sig, label, **kw)
             ax.set_ylabel(ylabels[kind])
+            if kind == "torque":
+                # a few mN m of observer transient must not fill the panel: span at least
+                # a quarter of the rated torque (or 0.5 N m without a rating)
+                rated = ((getattr(rec, "description", None) or {}).get("machine", {})
+                         .get("rated", {}) or {}).get("T") or 2.0
+                lo, hi = ax.get_ylim()
+                need = 0.25 * float(rated)
+                if hi - lo < need:
+                    mid = 0.5 * (hi + lo)
+                    ax.set_ylim(min(lo, mid - need / 2, 0.0 - 0.05 * need), max(hi, mid + need / 2))
             ax.legend(loc="best", fontsize=8)
         if kind == "speed":
             sec = ax.secondary_yaxis("right", functions=(lambda w: w * RAD_S_TO_RPM,
