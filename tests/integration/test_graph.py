@@ -107,6 +107,7 @@ def test_watchdog_puts_the_rig_in_safe_state_when_the_controller_dies(tmp_path):
 
     g = run_graph(sc, tmp_path / "bag", log_dir=tmp_path / "logs", timeout=300,
                   on_started=kill_controller_later)
+    assert g.returncodes["controller"] == -signal.SIGKILL
     rec = read_bag(tmp_path / "bag")
     statuses = _statuses(rec)
     errors = [s for s in statuses if s["level"] == 2]
@@ -117,6 +118,9 @@ def test_watchdog_puts_the_rig_in_safe_state_when_the_controller_dies(tmp_path):
     assert np.any(lim.y < 0.5) and t_trip < sc.duration
     cur, volt = rec.topic("phase_currents"), rec.topic("phase_voltages")
     late = cur.t > t_trip + 0.02
+    # gates blocked, no current: the terminals show the back-EMF, never more than it
+    omega_late = np.interp(volt.t[volt.t > t_trip + 0.02], rec.topic("shaft").t, rec.topic("shaft").velocity)
+    assert np.all(np.abs(volt.x[volt.t > t_trip + 0.02]) <= 0.7978 * np.abs(omega_late) + 5.0)
     assert late.any()
     assert np.max(np.abs(cur.x[late])) < 0.05, "armature current did not go to zero (safe state)"
     shaft = rec.topic("shaft")
@@ -128,6 +132,7 @@ def test_nan_command_is_refused_and_trips_the_protection(tmp_path):
     sc = scenarios.make("speed_step", duration=0.2)
     g = run_graph(sc, tmp_path / "bag", log_dir=tmp_path / "logs", timeout=300,
                   node_overrides={"controller": {"inject_nan_at": 0.1}})
+    assert "recorder: complete" in g.recorder_report, g.recorder_report
     rec = read_bag(tmp_path / "bag")
     errors = [s for s in _statuses(rec) if s["level"] == 2]
     assert errors and ("NaN" in errors[0]["message"] or "non-finite" in errors[0]["message"])

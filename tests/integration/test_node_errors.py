@@ -6,12 +6,11 @@ execs the node the way ``ros2 run`` would) with procs.clean_env and its own doma
 
 from __future__ import annotations
 
-import subprocess
 from pathlib import Path
 
 import pytest
 
-from drive_rig import procs
+from tests.rigcli import run_rig
 
 pytestmark = pytest.mark.integration
 
@@ -21,21 +20,7 @@ TIMEOUT_S = 60.0
 
 
 def _run_rig(args: list[str], log: Path) -> tuple[int, str]:
-    did = procs.free_domain_id()
-    try:
-        p = procs.start_process([str(RIG), *args], procs.clean_env(did), log)
-        try:
-            p.wait(timeout=TIMEOUT_S)
-        except subprocess.TimeoutExpired:
-            procs.stop_process(p)
-            pytest.fail(f"rig {' '.join(args)} did not exit within {TIMEOUT_S} s:\n"
-                        f"{procs.read_log_tail(p)}")
-        finally:
-            if p.poll() is None:
-                procs.stop_process(p)
-    finally:
-        procs.release_domain_id(did)
-    return p.returncode, log.read_text(errors="replace")
+    return run_rig(args, log, timeout=TIMEOUT_S)
 
 
 def _one_line_error(args: list[str], log: Path) -> str:

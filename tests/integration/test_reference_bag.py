@@ -8,14 +8,13 @@ that replay.
 
 from __future__ import annotations
 
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from drive_core.topics import TOPICS
-from drive_rig import procs
+from tests.rigcli import run_rig
 from drive_rig.bagio import BagWriter, compare_recordings, iter_raw, read_bag
 
 pytestmark = pytest.mark.integration
@@ -37,22 +36,7 @@ LOCKSTEP = ("clock", "phase_currents", "phase_voltages", "voltage_command", "sha
 AHEAD = ("speed_reference", "load_torque_command")
 
 
-def _run_rig(args: list[str], log: Path, timeout: float = 120.0) -> tuple[int, str]:
-    did = procs.free_domain_id()
-    try:
-        p = procs.start_process([str(RIG), *args], procs.clean_env(did), log)
-        try:
-            p.wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            procs.stop_process(p)
-            pytest.fail(f"rig {' '.join(args)} did not exit within {timeout:.0f} s:\n"
-                        f"{procs.read_log_tail(p)}")
-        finally:
-            if p.poll() is None:
-                procs.stop_process(p)
-    finally:
-        procs.release_domain_id(did)
-    return p.returncode, log.read_text(errors="replace")
+_run_rig = run_rig
 
 
 @pytest.fixture(scope="module")

@@ -1,7 +1,5 @@
 """Profiles, the stage protocol's parameter handling, topics and scenario building."""
 
-import math
-
 import pytest
 
 from drive_core.errors import ParameterError
