@@ -28,8 +28,10 @@ class DCPlantStage(Stage):
         ParamSpec("use_protection", True, "wait for the supervisor's limits each period (torque enable)"),
         ParamSpec("use_load", True, "wait for the load machine's torque command each period"),
     )
+    # the supervisor's limits of the previous period: it works beside the controller, off
+    # the loop's critical path (a DSP's protection interrupt acts one period later too)
     INPUTS = (InputSpec("voltage_command"), InputSpec("load_torque_command"),
-              InputSpec("protection_limits"))
+              InputSpec("protection_limits", lag=1))
     OUTPUTS = ("clock", "phase_currents", "phase_voltages", "shaft")
 
     def __init__(self, config=None):

@@ -66,7 +66,6 @@ depth segments (the "rectangular solution" start of the paper).
 
 from __future__ import annotations
 
-import cmath
 import math
 from dataclasses import dataclass, field
 from typing import Any, Sequence

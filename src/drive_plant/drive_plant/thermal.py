@@ -257,12 +257,23 @@ class ThermalNetwork:
 
 
 def _expm2(a11: float, a12: float, a21: float, a22: float, h: float):
-    """``exp(A h)`` of a real 2x2 matrix (closed form; real or complex eigenvalues)."""
+    """``exp(A h)`` of a real 2x2 matrix (closed form; real or complex eigenvalues).
+
+    Distinct real eigenvalues ``l1 < l2`` (the thermal case, ``q h >= 1``): Sylvester's
+    formula ``(e^{l2 h}(A - l1) - e^{l1 h}(A - l2)) / (l2 - l1)``, which cannot overflow for a
+    stable network and any ``h``; otherwise ``e^{m h} (cosh(q h) + sinh(q h)/q (A - m))``.
+    """
     m = 0.5 * (a11 + a22)
     disc = m * m - (a11 * a22 - a12 * a21)
     if disc >= 0.0:
         q = math.sqrt(disc)
         qh = q * h
+        if qh >= 1.0:
+            l1, l2 = m - q, m + q
+            e1, e2 = math.exp(l1 * h), math.exp(l2 * h)
+            k = 1.0 / (2.0 * q)
+            return (k * (e2 * (a11 - l1) - e1 * (a11 - l2)), k * (e2 - e1) * a12,
+                    k * (e2 - e1) * a21, k * (e2 * (a22 - l1) - e1 * (a22 - l2)))
         c = math.cosh(qh)
         s = math.sinh(qh) / q if qh > 1e-12 else h * (1.0 + qh * qh / 6.0)
     else:

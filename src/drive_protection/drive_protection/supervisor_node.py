@@ -64,8 +64,10 @@ class SupervisorNode(StageNode):
         now = time.monotonic()
         outputs = self.stage.watchdog(self._last_seen(now), now)
         if outputs:
+            # the plant waits for the command of the pending period t_m and consults the
+            # limits of t_m - dt: a safe-state sample for that period releases it at once
             t_ns = self.stage.last_measurement[0]
-            self._publish_outputs(t_ns, outputs)
+            self._publish_outputs(t_ns - self.stage.dt_ns if t_ns >= self.stage.dt_ns else t_ns, outputs)
             status = outputs.get("protection_status", {}).get("status", [{}])[0]
             self.health = (ERROR, status.get("message", "watchdog trip"))
             self.get_logger().error(self.health[1])

@@ -17,7 +17,8 @@
 #   Rr = 4.5128 ohm is the value that makes the shaft torque exactly 6.70 N m there;
 #   Rs = 7.5 ohm, Lm = 0.42 H and Lls = Llr = 0.025 H give the nameplate current and
 #   power factor class (I 2.4-2.5 A, cos phi 0.74-0.78, eta 0.76-0.78 for 1 kW, 4 poles).
-#   Breakdown torque ~2.2 x rated; starting current ~4 x rated.
+#   Hot: breakdown torque 17.0 N m (2.5 x rated) at s = 0.34, starting torque 12.7 N m
+#   (1.9 x, deep bar included), starting current 10.5 A rms (4.2 x rated).
 # Mechanics: J = motor rotor 0.0025 + dynamo and coupling 0.0055 kg m^2; friction of
 # motor + dynamo (bearings, brushes): viscous 4e-4 N m s/rad, Coulomb 0.06 N m,
 # breakaway (static, seed 000 Fig. 1) 0.15 N m.

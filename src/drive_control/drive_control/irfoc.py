@@ -1,0 +1,740 @@
+"""Sensorless indirect rotor-flux-oriented control with the "simulated motor" (seed 000, §II).
+
+Seed 000 (Durán et al. 2006, ``shared/seeds/000_5ea011426aee482d.txt``), section II
+"Control scheme", Fig. 2. The extract garbles eq. (1); it is rebuilt here from the text and
+the standard rotor-flux-oriented (RFOC) model in the frame of the rotor magnetising-current
+vector :math:`i_{mr} = \\psi_r / L_m` (Leonhard's form, which the extract's symbols follow):
+
+.. math::
+
+    \\sigma T_s\\,p i_d + i_d &= \\frac{u_d + \\omega_{mr}\\sigma L_s i_q
+        - (1-\\sigma) L_s\\,p|i_{mr}|}{R_s}                              && (1a) \\\\
+    \\sigma T_s\\,p i_q + i_q &= \\frac{u_q - \\omega_{mr}\\sigma L_s i_d
+        - (1-\\sigma) L_s\\,\\omega_{mr}|i_{mr}|}{R_s}                   && (1b) \\\\
+    T_r\\,p|i_{mr}| + |i_{mr}| &= i_d                                    && (1c) \\\\
+    \\omega_{mr} = p\\,\\theta_{mr} &= P\\omega_m + \\frac{i_q}{T_r |i_{mr}|}  && (1d) \\\\
+    \\tfrac32 P \\frac{L_m^2}{L_r} |i_{mr}|\\, i_q &= T_L + J p\\omega_m + B\\omega_m
+        + T_f(\\omega_m)                                                 && (1e)
+
+with :math:`p = d/dt`, :math:`P` the pole *pairs* (``params.p``), :math:`\\omega_m` the
+mechanical speed [rad/s], :math:`T_s = L_s/R_s`, :math:`T_r = L_r/R_r`,
+:math:`\\sigma = 1 - L_m^2/(L_s L_r)` (so :math:`\\sigma T_s` is the transient stator time
+constant and :math:`(1-\\sigma)L_s = L_m^2/L_r`). Equations (1a)-(1d) are exact for the
+linear T-circuit (derivation in ``docs/irfoc.md``). Assumptions where the extract is silent:
+
+* amplitude-invariant Clarke/Park transform (dq currents are phase-current amplitudes), hence
+  the factor 3/2 in the torque (1e); ``p`` in ``InductionMachineParams`` is pole pairs;
+* the friction :math:`T_f` of Fig. 1 is viscous + Coulomb + static (breakaway) friction,
+  Karnopp stick/slip at standstill (as ``drive_plant.dc_motor``), with an optional Stribeck
+  decay from ``T_static`` to ``T_coulomb`` (``omega_stribeck`` > 0);
+* positive load torque opposes positive rotation (rig contract).
+
+:class:`SimulatedMotor` integrates (1) driven by the voltage references and the estimated
+load torque ("simulated motor", Fig. 2). The load torque is adapted by a PI on
+:math:`i_q^{meas} - i_q^{sim}` (measured currents transformed with the simulated flux angle):
+if the simulated motor carries too little load it runs too fast, its slip and hence its
+:math:`i_q` are smaller than the real ones, and the PI raises :math:`\\hat T_L`.
+
+:class:`IRFOCController` closes the loops of Fig. 2 on the simulated motor's estimates:
+flux PI (:math:`|i_{mr}|^* - |i_{mr}| \\to i_d^*`), speed PI
+(:math:`\\omega^* - \\hat\\omega_m \\to i_q^*`, limited by the protection's ``i_q`` limit),
+and the current ("torque") PIs whose outputs correct the target voltages computed from
+(1a)-(1b) in steady state (the RFOC decoupling / feed-forward); the voltage vector is limited
+to the inverter's linear range :math:`V_{dc}/\\sqrt3`. The measured speed is an input for
+logging only: it never enters the control law.
+
+Conventions (``docs/architecture.md``): explicit state, two-phase
+``compute_output``/``update`` with the realised (applied) voltage, time as an argument,
+:class:`~drive_core.errors.InputError` naming any non-finite input, plain floats.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+from drive_core.errors import InputError, ParameterError
+from drive_core.machines import InductionMachineParams
+
+from .pi import PI
+
+__all__ = ["SimulatedMotor", "SimulatedMotorState", "IRFOCConfig", "IRFOCController",
+           "IRFOCOutput", "flux_reference", "clarke", "inverse_clarke", "park", "inverse_park",
+           "limit_voltage"]
+
+_SQRT3 = math.sqrt(3.0)
+_TWO_PI = 2.0 * math.pi
+
+
+def _finite(name: str, value) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: must be a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise InputError(f"{name}: must be finite, got {value!r}")
+    return v
+
+
+def _positive_param(name: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(f"{name}: must be a number, got {value!r}")
+    v = float(value)
+    if not (math.isfinite(v) and v > 0.0):
+        raise ParameterError(f"{name}: must be finite and > 0, got {value!r}")
+    return v
+
+
+def _wrap(theta: float) -> float:
+    """Angle wrapped to [-pi, pi) [rad]."""
+    return (theta + math.pi) % _TWO_PI - math.pi
+
+
+# --------------------------------------------------------------------------- transforms
+
+def clarke(i_a: float, i_b: float, i_c: float) -> tuple[float, float]:
+    """Amplitude-invariant Clarke transform ``(alpha, beta)`` of three phase quantities.
+
+    ``x_alpha = (2 x_a - x_b - x_c)/3``, ``x_beta = (x_b - x_c)/sqrt(3)`` (any zero sequence
+    is discarded).
+    """
+    return (2.0 * i_a - i_b - i_c) / 3.0, (i_b - i_c) / _SQRT3
+
+
+def inverse_clarke(x_alpha: float, x_beta: float) -> tuple[float, float, float]:
+    """Phase quantities ``(a, b, c)`` of an ``(alpha, beta)`` vector (no zero sequence)."""
+    h = 0.5 * _SQRT3 * x_beta
+    return x_alpha, -0.5 * x_alpha + h, -0.5 * x_alpha - h
+
+
+def park(x_alpha: float, x_beta: float, theta: float) -> tuple[float, float]:
+    """Rotate a stationary vector into the frame at angle ``theta`` [rad]: ``(d, q)``."""
+    c, s = math.cos(theta), math.sin(theta)
+    return c * x_alpha + s * x_beta, -s * x_alpha + c * x_beta
+
+
+def inverse_park(x_d: float, x_q: float, theta: float) -> tuple[float, float]:
+    """Rotate a ``(d, q)`` vector of the frame at ``theta`` [rad] back to ``(alpha, beta)``."""
+    c, s = math.cos(theta), math.sin(theta)
+    return c * x_d - s * x_q, s * x_d + c * x_q
+
+
+def limit_voltage(u_d: float, u_q: float, u_max: float) -> tuple[float, float, bool]:
+    """Limit the voltage vector to the circle ``|u| <= u_max`` with d-axis priority.
+
+    The d component (flux) is kept up to ``u_max``; the q component gets what remains,
+    ``|u_q| <= sqrt(u_max^2 - u_d^2)``. Returns ``(u_d, u_q, limited)`` [V].
+    """
+    limited = False
+    if u_d > u_max:
+        u_d, limited = u_max, True
+    elif u_d < -u_max:
+        u_d, limited = -u_max, True
+    uq_max = math.sqrt(max(u_max * u_max - u_d * u_d, 0.0))
+    if u_q > uq_max:
+        u_q, limited = uq_max, True
+    elif u_q < -uq_max:
+        u_q, limited = -uq_max, True
+    return u_d, u_q, limited
+
+
+def flux_reference(omega_m: float, imr_rated: float, omega_base: float) -> float:
+    """Rotor magnetising-current reference with field weakening (seed 000, §II).
+
+    .. math:: |i_{mr}|^* = |i_{mr}|_{rated}\\,\\min\\bigl(1, \\omega_{base}/|\\omega_m|\\bigr)
+
+    "The rotor-flux reference decreases in inverse proportion to the speed of rotation in the
+    field-weakening region, while it is constant and equal to rated rotor flux in the base
+    speed region."
+
+    Parameters
+    ----------
+    omega_m : float
+        Speed of rotation [rad/s] (mechanical; the controller passes its estimate).
+    imr_rated : float
+        Rated rotor magnetising current [A] (rated rotor flux / ``Lm``).
+    omega_base : float
+        Base speed [rad/s], > 0.
+
+    Returns
+    -------
+    float
+        ``|i_mr|*`` [A].
+    """
+    w = abs(omega_m)
+    if w <= omega_base:
+        return imr_rated
+    return imr_rated * omega_base / w
+
+
+# --------------------------------------------------------------------------- simulated motor
+
+@dataclass
+class SimulatedMotorState:
+    """State of :class:`SimulatedMotor` (SI units).
+
+    ``i_d``, ``i_q`` [A] stator current in the rotor-flux frame; ``imr`` [A] rotor
+    magnetising current ``|i_mr| = psi_r/Lm``; ``theta_mr`` [rad] its angle (wrapped);
+    ``omega_m`` [rad/s] mechanical speed; ``stuck`` shaft held by static friction.
+    """
+
+    i_d: float = 0.0
+    i_q: float = 0.0
+    imr: float = 0.0
+    theta_mr: float = 0.0
+    omega_m: float = 0.0
+    stuck: bool = True
+
+
+class SimulatedMotor:
+    """The paper's sensorless speed estimator: eq. (1) driven by ``u_d*, u_q*`` and ``T_L_est``.
+
+    Parameters
+    ----------
+    params : InductionMachineParams
+        Nominal machine model (``Rs, Rr, Lls, Llr, Lm, p, J, B, T_coulomb, T_static``).
+        ``Rs``, ``Rr`` and ``Lr`` can be changed every step with :meth:`set_parameters`.
+    load_Kp : float
+        Proportional gain of the load-torque adaptation [N m / A].
+    load_Ki : float
+        Integral gain of the load-torque adaptation [N m / (A s)].
+    T_L_max : float
+        Limit of the load-torque estimate, ``|T_L_est| <= T_L_max`` [N m].
+    omega_stribeck : float
+        Stribeck speed [rad/s] of the friction decay from ``T_static`` to ``T_coulomb``;
+        0 (default): Karnopp friction, ``T_static`` only at standstill.
+    static_friction : bool
+        ``False`` drops the Coulomb and static friction from (1e) (viscous only): the
+        "without static friction" variant of the paper's Fig. 11.
+    imr_min : float
+        Floor of ``|i_mr|`` in the slip term of (1d) [A] (the flux is zero at start).
+    n_sub : int
+        RK4 substeps per control period.
+    """
+
+    def __init__(self, params: InductionMachineParams, load_Kp: float, load_Ki: float,
+                 T_L_max: float = 30.0, omega_stribeck: float = 0.0, static_friction: bool = True,
+                 imr_min: float = 1e-3, n_sub: int = 1):
+        if not isinstance(params, InductionMachineParams):
+            raise ParameterError(f"SimulatedMotor.params: must be InductionMachineParams, got {type(params).__name__}")
+        self.params = params
+        self.Lm = params.Lm
+        self.Lls = params.Lls
+        self.P = params.p
+        self.J = params.J
+        self.B = params.B
+        self.T_c = params.T_coulomb if static_friction else 0.0
+        self.T_s = params.T_breakaway if static_friction else 0.0
+        self.omega_stribeck = float(omega_stribeck)
+        if not (math.isfinite(self.omega_stribeck) and self.omega_stribeck >= 0.0):
+            raise ParameterError(f"SimulatedMotor.omega_stribeck: must be >= 0, got {omega_stribeck!r}")
+        self.imr_min = _positive_param("SimulatedMotor.imr_min", imr_min)
+        if not (isinstance(n_sub, int) and n_sub >= 1):
+            raise ParameterError(f"SimulatedMotor.n_sub: must be an integer >= 1, got {n_sub!r}")
+        self.n_sub = n_sub
+        self.load_pi = PI(load_Kp, load_Ki, -abs(T_L_max), abs(T_L_max), name="load_torque_PI")
+        self.Rs = self.Rr = self.Lr = 0.0
+        self.set_parameters(Rs=params.Rs, Rr=params.Rr, Lr=params.Lr)
+        self.state = SimulatedMotorState()
+        self.T_L_est = 0.0
+        self._e_iq = 0.0
+        self.T_e = 0.0
+
+    # -- parameters -------------------------------------------------------------------
+    def set_parameters(self, Rs: float | None = None, Rr: float | None = None,
+                       Lr: float | None = None) -> None:
+        """Update the model parameters (global estimator: thermal and deep-bar models).
+
+        Parameters
+        ----------
+        Rs : float, optional
+            Stator resistance [ohm] (thermal model, stator temperature).
+        Rr : float, optional
+            Rotor resistance referred to the stator [ohm] (deep-bar model at the rotor
+            temperature and slip frequency).
+        Lr : float, optional
+            Rotor self inductance ``Lm + Llr`` [H], > ``Lm`` (deep-bar leakage).
+        """
+        if Rs is not None:
+            self.Rs = _positive_param("SimulatedMotor.Rs", Rs)
+        if Rr is not None:
+            self.Rr = _positive_param("SimulatedMotor.Rr", Rr)
+        if Lr is not None:
+            Lr = _positive_param("SimulatedMotor.Lr", Lr)
+            if not Lr > self.Lm:
+                raise ParameterError(f"SimulatedMotor.Lr: must be > Lm = {self.Lm} H, got {Lr!r}")
+            self.Lr = Lr
+        self.Ls = self.Lls + self.Lm
+        self.sigma = 1.0 - self.Lm * self.Lm / (self.Ls * self.Lr)
+        self.sigma_Ls = self.sigma * self.Ls
+        self.Lm2_Lr = self.Lm * self.Lm / self.Lr          # (1 - sigma) Ls
+        self.Tr = self.Lr / self.Rr
+        self.Kt = 1.5 * self.P * self.Lm2_Lr               # T_e = Kt |imr| i_q  (1e)
+
+    # -- model --------------------------------------------------------------------------
+    def omega_mr(self, i_q: float | None = None, imr: float | None = None,
+                 omega_m: float | None = None) -> float:
+        """Rotor-flux angular speed ``omega_mr = P omega_m + i_q/(Tr |imr|)`` [rad/s], eq. (1d)."""
+        s = self.state
+        i_q = s.i_q if i_q is None else i_q
+        imr = s.imr if imr is None else imr
+        omega_m = s.omega_m if omega_m is None else omega_m
+        return self.P * omega_m + i_q / (self.Tr * max(imr, self.imr_min))
+
+    def torque(self) -> float:
+        """Electromagnetic torque ``T_e = 3/2 P Lm^2/Lr |imr| i_q`` [N m], left side of (1e)."""
+        return self.Kt * self.state.imr * self.state.i_q
+
+    def _electrical_rhs(self, i_d, i_q, imr, omega_m, u_d, u_q):
+        """Time derivatives of ``(i_d, i_q, imr, theta_mr)``, eqs. (1a)-(1d)."""
+        w_mr = self.P * omega_m + i_q / (self.Tr * max(imr, self.imr_min))
+        dimr = (i_d - imr) / self.Tr                                               # (1c)
+        did = (u_d - self.Rs * i_d + w_mr * self.sigma_Ls * i_q - self.Lm2_Lr * dimr) / self.sigma_Ls   # (1a)
+        diq = (u_q - self.Rs * i_q - w_mr * self.sigma_Ls * i_d - self.Lm2_Lr * w_mr * imr) / self.sigma_Ls  # (1b)
+        return did, diq, dimr, w_mr
+
+    # -- two-phase step -----------------------------------------------------------------
+    def compute_output(self, i_q_meas: float) -> float:
+        """Load-torque estimate for this period from the ``i_q`` mismatch.
+
+        .. math:: \\hat T_L = \\mathrm{PI}(i_q^{meas} - i_q^{sim})
+
+        Parameters
+        ----------
+        i_q_meas : float
+            Measured q current [A], transformed with the simulated angle ``theta_mr``.
+
+        Returns
+        -------
+        float
+            ``T_L_est`` [N m], used in (1e) over the coming period.
+        """
+        i_q_meas = _finite("SimulatedMotor.i_q_meas", i_q_meas)
+        self._e_iq = i_q_meas - self.state.i_q
+        self.T_L_est = self.load_pi.compute_output(self._e_iq)
+        return self.T_L_est
+
+    def update(self, dt: float, u_d: float, u_q: float) -> None:
+        """Integrate eq. (1) over one period with ``u_d, u_q`` [V] and ``T_L_est`` held.
+
+        The electrical states (1a)-(1d) and the speed (1e) are integrated together by RK4
+        with the friction mode frozen over each substep (sliding direction, or stuck); the
+        end state is checked for a zero crossing of the speed (clamped to 0: stick) or, when
+        stuck, for the breakaway ``|T_e - T_L| > T_static``.
+
+        Parameters
+        ----------
+        dt : float
+            Period [s], > 0.
+        u_d, u_q : float
+            Voltage applied over the period in the simulated rotor-flux frame [V].
+        """
+        if not dt > 0.0 or not math.isfinite(dt):
+            raise InputError(f"SimulatedMotor.dt: must be finite and > 0 s, got {dt!r}")
+        u_d = _finite("SimulatedMotor.u_d", u_d)
+        u_q = _finite("SimulatedMotor.u_q", u_q)
+        self.load_pi.update(dt, self._e_iq, self.T_L_est)
+        h = dt / self.n_sub
+        for _ in range(self.n_sub):
+            self._substep(h, u_d, u_q, self.T_L_est)
+        self.T_e = self.torque()
+
+    def _substep(self, h: float, u_d: float, u_q: float, T_L: float) -> None:
+        s = self.state
+        Kt, J = self.Kt, self.J
+        if s.stuck:
+            # breakaway test at the start of the substep (mode frozen over it)
+            T_d = Kt * s.imr * s.i_q - T_L
+            if abs(T_d) > self.T_s:
+                s.stuck = False
+                direction = math.copysign(1.0, T_d)
+            else:
+                direction = 0.0
+        else:
+            direction = math.copysign(1.0, s.omega_m) if s.omega_m != 0.0 else 0.0
+
+        def f(i_d, i_q, imr, w):
+            did, diq, dimr, w_mr = self._electrical_rhs(i_d, i_q, imr, w, u_d, u_q)
+            if direction == 0.0:
+                dw = 0.0
+            else:
+                T_f = self.B * w + direction * self.T_c
+                if self.omega_stribeck > 0.0 and self.T_s > self.T_c:
+                    T_f += direction * (self.T_s - self.T_c) * math.exp(-abs(w) / self.omega_stribeck)
+                dw = (Kt * imr * i_q - T_L - T_f) / J
+            return did, diq, dimr, w_mr, dw
+
+        x0 = (s.i_d, s.i_q, s.imr, s.omega_m)
+        k1 = f(*x0)
+        x = [x0[j] + 0.5 * h * k1[jj] for j, jj in ((0, 0), (1, 1), (2, 2), (3, 4))]
+        k2 = f(*x)
+        x = [x0[j] + 0.5 * h * k2[jj] for j, jj in ((0, 0), (1, 1), (2, 2), (3, 4))]
+        k3 = f(*x)
+        x = [x0[j] + h * k3[jj] for j, jj in ((0, 0), (1, 1), (2, 2), (3, 4))]
+        k4 = f(*x)
+        g = h / 6.0
+        inc = [g * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]) for j in range(5)]
+        s.i_d += inc[0]
+        s.i_q += inc[1]
+        s.imr = max(s.imr + inc[2], 0.0)
+        s.theta_mr = _wrap(s.theta_mr + inc[3])
+        w_new = s.omega_m + inc[4]
+        if direction != 0.0 and w_new * direction <= 0.0:
+            # the speed crossed zero inside the substep: stop, then stick or reverse next substep
+            w_new = 0.0
+            s.stuck = True
+        s.omega_m = w_new
+
+    def reset(self, state: SimulatedMotorState | None = None, T_L_est: float = 0.0) -> None:
+        """Restart from ``state`` (default: at rest, unmagnetised) with ``T_L_est`` [N m]."""
+        self.state = SimulatedMotorState() if state is None else replace(state)
+        self.load_pi.reset(float(T_L_est))
+        self.T_L_est = float(T_L_est)
+        self._e_iq = 0.0
+
+
+# --------------------------------------------------------------------------- controller
+
+@dataclass(frozen=True)
+class IRFOCConfig:
+    """Gains and limits of :class:`IRFOCController` (SI units).
+
+    Use :meth:`for_machine` for gains designed from the nominal parameters.
+
+    Attributes
+    ----------
+    imr_rated : float
+        Rated rotor magnetising current ``|i_mr|`` [A] (flux reference in the base range).
+    omega_base : float
+        Base speed [rad/s mechanical]; field weakening above it.
+    flux_Kp, flux_Ki : float
+        Flux PI ``|i_mr|* - |i_mr| -> i_d*`` [A/A], [A/(A s)].
+    speed_Kp, speed_Ki : float
+        Speed PI ``omega* - omega_est -> i_q*`` [A s/rad], [A/rad].
+    current_Kp, current_Ki : float
+        Current (torque) PIs ``i_dq* - i_dq_meas -> u_dq`` correction [V/A], [V/(A s)];
+        both 0 gives the pure RFOC feed-forward (target voltages from (1) only).
+    load_Kp, load_Ki : float
+        Load-torque adaptation of the simulated motor [N m/A], [N m/(A s)].
+    i_d_max : float
+        Upper limit of ``i_d*`` [A] (lower limit 0).
+    i_max : float
+        Stator current vector limit [A]: ``|i_q*| <= sqrt(i_max^2 - i_d*^2)``.
+    i_q_max : float
+        Default ``i_q`` limit [A] when the protection gives none.
+    V_dc : float
+        Default DC-link voltage [V]; the voltage vector is limited to ``V_dc/sqrt(3)``.
+    T_L_max : float
+        Limit of the load-torque estimate [N m].
+    omega_stribeck, static_friction, n_sub
+        Passed to :class:`SimulatedMotor`.
+    anti_windup : bool
+        ``False`` disables the back-calculation in the flux, speed and current PIs (tests).
+    angle_compensation : bool
+        Rotate the dq voltage to alpha-beta at ``theta_mr + omega_mr dt/2`` (the mean angle
+        over the period in which the held voltage is applied).
+    """
+
+    imr_rated: float
+    omega_base: float
+    flux_Kp: float
+    flux_Ki: float
+    speed_Kp: float
+    speed_Ki: float
+    current_Kp: float
+    current_Ki: float
+    load_Kp: float
+    load_Ki: float
+    i_d_max: float
+    i_max: float
+    i_q_max: float
+    V_dc: float = 540.0
+    T_L_max: float = 30.0
+    omega_stribeck: float = 0.0
+    static_friction: bool = True
+    n_sub: int = 1
+    anti_windup: bool = True
+    angle_compensation: bool = True
+
+    @classmethod
+    def for_machine(cls, params: InductionMachineParams, imr_rated: float, omega_base: float,
+                    i_max: float, V_dc: float = 540.0, speed_bw: float = 40.0,
+                    flux_bw: float = 30.0, current_bw: float = 1000.0, load_bw: float = 20.0,
+                    load_kp: float = 0.1,
+                    **overrides) -> "IRFOCConfig":
+        """Gains by pole placement on the nominal model.
+
+        * current PIs (IMC on ``sigma Ls p + Rs``): ``Kp = sigma Ls w_c``, ``Ki = Rs w_c``;
+        * flux PI (on ``1/(Tr p + 1)``, (1c)): ``Kp = Tr w_f``, ``Ki = w_f``;
+        * speed PI (on ``Kt |imr| / (J p)``, (1e)): ``Kp = J w_s / (Kt imr)``, ``Ki = Kp w_s/4``;
+        * load-torque PI: the loop from ``T_L_est`` to ``i_q_sim`` has the static gain
+          ``1/(Kt imr)`` (``Kt imr`` is the torque per ampere of ``i_q``); ``Kp = k_L Kt imr``,
+          ``Ki = Kt imr w_L``. This loop sees the voltage-fed machine's electromechanical
+          mode (the difference between the real and the simulated motor fed with the same
+          voltage), so it must stay slow: on the AEG 1 kW set at 1000 r/min the defaults
+          ``k_L = 0.1``, ``w_L = 20 rad/s`` settle a load step in ~0.15 s, ``w_L = 30`` is
+          poorly damped and ``w_L = 40`` or ``k_L = 0.5, w_L = 60`` are unstable.
+
+        Parameters
+        ----------
+        params : InductionMachineParams
+            Nominal model.
+        imr_rated : float
+            Rated ``|i_mr|`` [A].
+        omega_base : float
+            Base speed [rad/s].
+        i_max : float
+            Current vector limit [A].
+        V_dc : float
+            DC-link voltage [V].
+        speed_bw, flux_bw, current_bw, load_bw : float
+            Design bandwidths [rad/s].
+        load_kp : float
+            Proportional factor ``k_L`` of the load-torque PI [-].
+        **overrides
+            Any other :class:`IRFOCConfig` field.
+        """
+        Ls, Lr = params.Ls, params.Lr
+        sigma = 1.0 - params.Lm ** 2 / (Ls * Lr)
+        Tr = Lr / params.Rr
+        kT = 1.5 * params.p * params.Lm ** 2 / Lr * imr_rated   # N m / A of i_q at rated flux
+        speed_Kp = params.J * speed_bw / kT
+        values = dict(
+            imr_rated=imr_rated, omega_base=omega_base,
+            flux_Kp=Tr * flux_bw, flux_Ki=flux_bw,
+            speed_Kp=speed_Kp, speed_Ki=speed_Kp * speed_bw / 4.0,
+            current_Kp=sigma * Ls * current_bw, current_Ki=params.Rs * current_bw,
+            load_Kp=load_kp * kT, load_Ki=kT * load_bw,
+            i_d_max=min(1.5 * imr_rated, i_max), i_max=i_max,
+            i_q_max=math.sqrt(max(i_max ** 2 - imr_rated ** 2, 0.0)), V_dc=V_dc)
+        values.update(overrides)
+        return cls(**values)
+
+
+@dataclass(frozen=True, slots=True)
+class IRFOCOutput:
+    """One control period's output and internals (SI units).
+
+    ``u_alpha, u_beta`` [V] stator voltage reference (stationary, amplitude-invariant);
+    ``v_a, v_b, v_c`` [V] the same as phase references; ``u_d, u_q`` [V] in the simulated
+    rotor-flux frame (after the limit); ``voltage_limited``; ``i_d_ref, i_q_ref`` [A];
+    ``imr_ref, imr`` [A] reference and simulated ``|i_mr|``; ``omega_ref, omega_est`` [rad/s];
+    ``T_L_est, T_e_est`` [N m]; ``theta_mr`` [rad]; ``omega_mr`` [rad/s]; ``i_d_meas,
+    i_q_meas`` [A] measured currents in the simulated frame; ``i_d_sim, i_q_sim`` [A];
+    ``i_q_limit`` [A] the limit applied to ``i_q*``; ``omega_meas`` [rad/s or NaN] the
+    measured speed as given (verification/logging only); ``t`` [s].
+    """
+
+    t: float
+    u_alpha: float
+    u_beta: float
+    v_a: float
+    v_b: float
+    v_c: float
+    u_d: float
+    u_q: float
+    voltage_limited: bool
+    i_d_ref: float
+    i_q_ref: float
+    imr_ref: float
+    imr: float
+    omega_ref: float
+    omega_est: float
+    T_L_est: float
+    T_e_est: float
+    theta_mr: float
+    omega_mr: float
+    i_d_meas: float
+    i_q_meas: float
+    i_d_sim: float
+    i_q_sim: float
+    i_q_limit: float
+    omega_meas: float
+
+
+class IRFOCController:
+    """Sensorless IRFOC of seed 000 (Fig. 2) closing on the simulated motor's estimates.
+
+    Parameters
+    ----------
+    params : InductionMachineParams
+        Nominal (possibly detuned) machine model.
+    config : IRFOCConfig
+        Gains and limits.
+
+    Notes
+    -----
+    Per period ``k`` (time ``t_k``), :meth:`compute_output`:
+
+    1. ``i_dq_meas = park(clarke(i_abc), theta_mr)`` with the simulated angle;
+    2. ``T_L_est = PI_L(i_q_meas - i_q_sim)`` (simulated motor);
+    3. ``|i_mr|* = flux_reference(omega_est)``; ``i_d* = PI_flux(|i_mr|* - |i_mr|)`` in
+       ``[0, i_d_max]``;
+    4. ``i_q* = PI_speed(omega* - omega_est)`` in ``+-min(i_q_limit, sqrt(i_max^2 - i_d*^2))``;
+    5. target voltages from (1a)-(1b) in steady state (``p i_d = p i_q = 0``), with
+       ``p|i_mr| = (i_d* - |i_mr|)/Tr`` from (1c):
+
+       .. math::
+
+           u_d^{ff} &= R_s i_d^* - \\omega_{mr}\\sigma L_s i_q^* + (1-\\sigma)L_s\\,p|i_{mr}| \\\\
+           u_q^{ff} &= R_s i_q^* + \\omega_{mr}\\sigma L_s i_d^* + (1-\\sigma)L_s\\,\\omega_{mr}|i_{mr}|
+
+       plus the current PIs ``PI_d(i_d* - i_d_meas)``, ``PI_q(i_q* - i_q_meas)``;
+    6. ``|u| <= V_dc/sqrt(3)`` (d priority), rotated to alpha-beta with the simulated angle.
+
+    :meth:`update` then advances every PI with what was realised (back-calculation
+    anti-windup: the speed PI tracks the limited ``i_q*``, the current PIs the limited
+    voltage) and integrates the simulated motor with the applied voltage.
+    """
+
+    def __init__(self, params: InductionMachineParams, config: IRFOCConfig):
+        self.params = params
+        self.config = config
+        c = config
+        for name in ("imr_rated", "omega_base", "i_d_max", "i_max", "i_q_max", "V_dc"):
+            _positive_param(f"IRFOCConfig.{name}", getattr(c, name))
+        aw = c.anti_windup
+        self.motor = SimulatedMotor(params, c.load_Kp, c.load_Ki, c.T_L_max, c.omega_stribeck,
+                                    c.static_friction, n_sub=c.n_sub)
+        self.flux_pi = PI(c.flux_Kp, c.flux_Ki, 0.0, c.i_d_max, anti_windup=aw, name="flux_PI")
+        self.speed_pi = PI(c.speed_Kp, c.speed_Ki, -c.i_q_max, c.i_q_max, anti_windup=aw, name="speed_PI")
+        self.id_pi = PI(c.current_Kp, c.current_Ki, anti_windup=aw, name="i_d_PI")
+        self.iq_pi = PI(c.current_Kp, c.current_Ki, anti_windup=aw, name="i_q_PI")
+        self._pending: dict | None = None
+        self.last_output: IRFOCOutput | None = None
+        self.t_last: float | None = None
+
+    def set_parameters(self, Rs: float | None = None, Rr: float | None = None,
+                       Lr: float | None = None) -> None:
+        """Update ``Rs`` [ohm], ``Rr`` [ohm], ``Lr`` [H] of the simulated motor and of the
+        decoupling (global estimator, Fig. 5); see :meth:`SimulatedMotor.set_parameters`."""
+        self.motor.set_parameters(Rs=Rs, Rr=Rr, Lr=Lr)
+
+    @property
+    def omega_est(self) -> float:
+        """Estimated mechanical speed [rad/s] (the simulated motor's)."""
+        return self.motor.state.omega_m
+
+    def compute_output(self, t: float, omega_ref: float, i_a: float, i_b: float, i_c: float,
+                       dt: float, i_q_limit: float | None = None, V_dc: float | None = None,
+                       omega_meas: float | None = None) -> IRFOCOutput:
+        """Voltage reference for the period ``[t, t + dt)``; the state is not changed.
+
+        Parameters
+        ----------
+        t : float
+            Time of the measurements [s].
+        omega_ref : float
+            Speed reference [rad/s mechanical].
+        i_a, i_b, i_c : float
+            Measured phase currents at ``t`` [A].
+        dt : float
+            Control period [s] (for the angle compensation), > 0.
+        i_q_limit : float, optional
+            The protection's ``i_q`` limit [A], >= 0 (default ``config.i_q_max``).
+        V_dc : float, optional
+            Measured DC-link voltage [V], > 0 (default ``config.V_dc``).
+        omega_meas : float, optional
+            Measured (encoder) speed [rad/s]: verification and logging only, never used by
+            the control law.
+
+        Returns
+        -------
+        IRFOCOutput
+        """
+        c = self.config
+        t = _finite("IRFOCController.t", t)
+        omega_ref = _finite("IRFOCController.omega_ref", omega_ref)
+        i_a = _finite("IRFOCController.i_a", i_a)
+        i_b = _finite("IRFOCController.i_b", i_b)
+        i_c = _finite("IRFOCController.i_c", i_c)
+        dt = _finite("IRFOCController.dt", dt)
+        if not dt > 0.0:
+            raise InputError(f"IRFOCController.dt: must be > 0 s, got {dt!r}")
+        i_q_lim = c.i_q_max if i_q_limit is None else _finite("IRFOCController.i_q_limit", i_q_limit)
+        if i_q_lim < 0.0:
+            raise InputError(f"IRFOCController.i_q_limit: must be >= 0 A, got {i_q_limit!r}")
+        V_dc = c.V_dc if V_dc is None else _finite("IRFOCController.V_dc", V_dc)
+        if not V_dc > 0.0:
+            raise InputError(f"IRFOCController.V_dc: must be > 0 V, got {V_dc!r}")
+        w_meas = math.nan if omega_meas is None else _finite("IRFOCController.omega_meas", omega_meas)
+
+        m = self.motor
+        s = m.state
+        theta = s.theta_mr
+        i_al, i_be = clarke(i_a, i_b, i_c)
+        i_d_m, i_q_m = park(i_al, i_be, theta)
+
+        T_L = m.compute_output(i_q_m)                                   # load-torque adaptation
+        w_est = s.omega_m
+        imr_ref = flux_reference(w_est, c.imr_rated, c.omega_base)     # field weakening
+        e_flux = imr_ref - s.imr
+        i_d_ref = self.flux_pi.compute_output(e_flux)                   # flux PI -> i_d*
+        iq_cap = min(i_q_lim, math.sqrt(max(c.i_max ** 2 - i_d_ref ** 2, 0.0)))
+        e_speed = omega_ref - w_est
+        i_q_ref = self.speed_pi.compute_output(e_speed, -iq_cap, iq_cap)  # speed PI -> i_q*
+
+        # target voltages from (1a)-(1b) in steady state (RFOC decoupling / feed-forward)
+        w_mr = m.omega_mr()
+        dimr = (i_d_ref - s.imr) / m.Tr                                 # (1c)
+        u_d_ff = m.Rs * i_d_ref - w_mr * m.sigma_Ls * i_q_ref + m.Lm2_Lr * dimr
+        u_q_ff = m.Rs * i_q_ref + w_mr * m.sigma_Ls * i_d_ref + m.Lm2_Lr * w_mr * s.imr
+        e_d = i_d_ref - i_d_m
+        e_q = i_q_ref - i_q_m
+        u_d = u_d_ff + self.id_pi.compute_output(e_d)
+        u_q = u_q_ff + self.iq_pi.compute_output(e_q)
+        u_d, u_q, limited = limit_voltage(u_d, u_q, V_dc / _SQRT3)
+
+        theta_out = theta + 0.5 * w_mr * dt if c.angle_compensation else theta
+        u_al, u_be = inverse_park(u_d, u_q, theta_out)
+        v_a, v_b, v_c = inverse_clarke(u_al, u_be)
+        self._pending = dict(e_flux=e_flux, i_d_ref=i_d_ref, e_speed=e_speed, i_q_ref=i_q_ref,
+                             e_d=e_d, e_q=e_q, u_d_ff=u_d_ff, u_q_ff=u_q_ff, theta_out=theta_out,
+                             u_d=u_d, u_q=u_q, dt=dt)
+        out = IRFOCOutput(
+            t=t, u_alpha=u_al, u_beta=u_be, v_a=v_a, v_b=v_b, v_c=v_c, u_d=u_d, u_q=u_q,
+            voltage_limited=limited, i_d_ref=i_d_ref, i_q_ref=i_q_ref, imr_ref=imr_ref,
+            imr=s.imr, omega_ref=omega_ref, omega_est=w_est, T_L_est=T_L, T_e_est=m.torque(),
+            theta_mr=theta, omega_mr=w_mr, i_d_meas=i_d_m, i_q_meas=i_q_m, i_d_sim=s.i_d,
+            i_q_sim=s.i_q, i_q_limit=iq_cap, omega_meas=w_meas)
+        self.last_output = out
+        self.t_last = t
+        return out
+
+    def update(self, dt: float, u_alpha: float | None = None, u_beta: float | None = None) -> None:
+        """Advance the PIs and the simulated motor over the period with the realised voltage.
+
+        Parameters
+        ----------
+        dt : float
+            Period [s], > 0.
+        u_alpha, u_beta : float, optional
+            Voltage really applied [V] (default: the reference of :meth:`compute_output`);
+            e.g. the inverter's own limit or blocked gates (0, 0).
+        """
+        p = self._pending
+        if p is None:
+            raise InputError("IRFOCController.update: call compute_output first")
+        dt = _finite("IRFOCController.dt", dt)
+        if u_alpha is None and u_beta is None:
+            u_d, u_q = p["u_d"], p["u_q"]
+        elif u_alpha is None or u_beta is None:
+            raise InputError("IRFOCController.update: give both u_alpha and u_beta or neither")
+        else:
+            u_al = _finite("IRFOCController.u_alpha", u_alpha)
+            u_be = _finite("IRFOCController.u_beta", u_beta)
+            u_d, u_q = park(u_al, u_be, p["theta_out"])
+        self.flux_pi.update(dt, p["e_flux"], p["i_d_ref"])
+        self.speed_pi.update(dt, p["e_speed"], p["i_q_ref"])
+        self.id_pi.update(dt, p["e_d"], u_d - p["u_d_ff"])
+        self.iq_pi.update(dt, p["e_q"], u_q - p["u_q_ff"])
+        self.motor.update(dt, u_d, u_q)
+        self._pending = None
+
+    def step(self, t: float, omega_ref: float, i_a: float, i_b: float, i_c: float, dt: float,
+             i_q_limit: float | None = None, V_dc: float | None = None,
+             omega_meas: float | None = None) -> IRFOCOutput:
+        """:meth:`compute_output` then :meth:`update` with the reference applied as is."""
+        out = self.compute_output(t, omega_ref, i_a, i_b, i_c, dt, i_q_limit, V_dc, omega_meas)
+        self.update(dt)
+        return out
