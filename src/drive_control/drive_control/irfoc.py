@@ -472,8 +472,9 @@ class IRFOCConfig:
           ``Ki = Kt imr w_L``. This loop sees the voltage-fed machine's electromechanical
           mode (the difference between the real and the simulated motor fed with the same
           voltage), so it must stay slow: on the AEG 1 kW set at 1000 r/min the defaults
-          ``k_L = 0.1``, ``w_L = 20 rad/s`` settle a load step in ~0.15 s, ``w_L = 30`` is
-          poorly damped and ``w_L = 40`` or ``k_L = 0.5, w_L = 60`` are unstable.
+          ``k_L = 0.1``, ``w_L = 20 rad/s`` settle a half-rated load step to 5 % in ~0.22 s;
+          ``w_L = 30`` is poorly damped, ``k_L = 0.2, w_L = 40`` and ``k_L = 0.5, w_L = 60``
+          do not settle (tests/unit/test_irfoc.py, docs/irfoc.md).
 
         Parameters
         ----------
