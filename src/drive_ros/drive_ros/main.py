@@ -7,6 +7,7 @@ publish its final diagnostics and flush before it goes); a :class:`RigError` at 
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import time
@@ -48,8 +49,18 @@ def run(make_node, args=None, executor: str = "events") -> int:
             from rclpy.executors import SingleThreadedExecutor
             ex = SingleThreadedExecutor()
         ex.add_node(node)
+        profile_dir = os.environ.get("RIG_PROFILE_DIR")   # developer aid: cProfile per node
+        prof = None
+        if profile_dir:
+            import cProfile
+
+            prof = cProfile.Profile()
+            prof.enable()
         while not stop["flag"] and not getattr(node, "done", False) and rclpy.ok():
             ex.spin_once(timeout_sec=0.05)
+        if prof is not None:
+            prof.disable()
+            prof.dump_stats(os.path.join(profile_dir, f"{node.get_name()}.prof"))
         drain(node, ex)
         if hasattr(node, "on_shutdown"):
             node.on_shutdown()
