@@ -127,7 +127,9 @@ class RatedValues(_Validated):
     """Nameplate values; the protection uses ``I`` and ``omega``."""
 
     T: float | None = _param("N m", ">0", "rated torque", None)
-    I: float | None = _param("A", ">0", "rated current (DC: armature current)", None)
+    I: float | None = _param("A", ">0", "rated current (DC: armature current; AC: see I_rms / I_peak)", None)
+    I_rms: float | None = _param("A", ">0", "rated phase current, rms (AC machines)", None)
+    I_peak: float | None = _param("A", ">0", "rated phase-current amplitude = |i_dq| (AC machines)", None)
     V: float | None = _param("V", ">0", "rated voltage", None)
     omega: float | None = _param("rad/s", ">0", "rated (or no-load) speed", None)
 
@@ -215,6 +217,20 @@ class PMSMParams(_Validated):
     B: float = _param("N m s/rad", ">=0", "viscous friction coefficient")
     Ns: int | None = _param("-", "int>0", "stator slots", None)
     T_coulomb: float = _param("N m", ">=0", "Coulomb (sliding) friction torque", 0.0)
+
+
+def rated_current_amplitude(spec) -> float | None:
+    """Rated current as the protection measures it [A]: the armature current of a DC
+    machine, the amplitude of the phase current (= |i_dq|, amplitude-invariant) of an AC
+    machine -- from ``I_peak``, else ``sqrt(2) I_rms``, else ``I`` as given."""
+    r = spec.rated
+    if spec.machine == "dc":
+        return r.I
+    if r.I_peak is not None:
+        return r.I_peak
+    if r.I_rms is not None:
+        return math.sqrt(2.0) * r.I_rms
+    return r.I
 
 
 MACHINE_TYPES: dict[str, type] = {"dc": DCMachineParams, "induction": InductionMachineParams,

@@ -12,12 +12,23 @@ from __future__ import annotations
 
 import math
 
-from drive_core.machines import load_machine_with_overrides
+from drive_core.errors import ParameterError
+from drive_core.machines import load_machine_with_overrides, rated_current_amplitude
 from drive_core.stage import InputSpec, ParamSpec, Stage
 
 from .supervisor import Supervisor, SupervisorConfig
 
 LEVEL_WORDS = {0: "OK", 1: "WARN", 2: "ERROR"}
+
+
+def current_magnitude(currents: dict, three_phase: bool) -> float:
+    """The current the energy meter integrates [A]: the DC armature current (x), or the
+    amplitude of the three-phase current vector, ``sqrt(2/3 (ia^2 + ib^2 + ic^2))``
+    (amplitude-invariant: equals |i_dq|)."""
+    if not three_phase:
+        return currents["x"]
+    ia, ib, ic = currents["x"], currents["y"], currents["z"]
+    return math.sqrt((2.0 / 3.0) * (ia * ia + ib * ib + ic * ic))
 
 
 class SupervisorStage(Stage):
@@ -43,7 +54,12 @@ class SupervisorStage(Stage):
         super().__init__(config)
         c = self.config
         self.spec = load_machine_with_overrides(c["machine"], c["machine_overrides"])
-        overrides = {"watchdog_timeout": c["watchdog_timeout"]}
+        I_r = rated_current_amplitude(self.spec)
+        if I_r is None:
+            raise ParameterError(f"supervisor: machine {self.spec.name} has no rated current "
+                                 f"(rated.I, rated.I_rms or rated.I_peak)")
+        self.three_phase = self.spec.machine != "dc"
+        overrides = {"watchdog_timeout": c["watchdog_timeout"], "I_rated": I_r}
         if c["i_transient"] > 0:
             overrides["i_transient"] = c["i_transient"]
         if c["E_threshold"] > 0:
@@ -51,7 +67,7 @@ class SupervisorStage(Stage):
         if c["omega_max"] > 0:
             overrides["omega_max"] = c["omega_max"]
         if not c["energy_meter"]:
-            overrides["i_transient"] = self.spec.rated.I  # plain limiter: never above rated
+            overrides["i_transient"] = I_r  # plain limiter: never above rated
         self.core_config = SupervisorConfig.from_machine(self.spec, **overrides)
         self.core = Supervisor(self.core_config)
         self.last_status = None
@@ -82,7 +98,7 @@ class SupervisorStage(Stage):
         return outputs
 
     def step(self, k, t_ns, inputs, last_seen=None, now=None):
-        i_a = inputs["phase_currents"]["x"]
+        i_a = current_magnitude(inputs["phase_currents"], self.three_phase)
         shaft = inputs.get("shaft")   # None: declared lost by the node -> non-finite trip
         omega_m = shaft["velocity"] if shaft is not None and shaft["velocity"] is not None else math.nan
         cmd = inputs.get("voltage_command")

@@ -40,6 +40,7 @@ parameters:
 rated:
   T: 6.7          # N m, shaft
   I: 2.5          # A rms per phase (nameplate; the model gives 2.42 A hot)
+  I_rms: 2.5      # the same, stated as rms for the protection (amplitude 3.54 A)
   V: 400.0        # V rms line to line (star: 230.9 V phase)
   omega: 148.7021 # rad/s = 1420 r/min
 converter:

@@ -30,6 +30,7 @@ parameters:
 rated:
   T: 9.5
   I: 16.545
+  I_peak: 16.545  # = |i_q| at rated torque (amplitude-invariant dq)
   omega: 314.159
 converter:
   V_dc: 300.0
