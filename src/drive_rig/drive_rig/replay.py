@@ -21,25 +21,29 @@ from . import procs
 from .bagio import bag_topics, read_description
 from .replay_node import DEFAULT_KEYS
 from .runner import resolve
-from .scenarios import STAGES, NodeSpec
+from .scenarios import EXECUTABLES, STAGES, NodeSpec
 
 
 def node_specs_from_description(description: dict, names: list[str]) -> dict[str, NodeSpec]:
+    """The nodes to run against a bag, as they were when it was recorded (else defaults)."""
     nodes = description.get("nodes", {})
     out = {}
     for name in names:
-        if name not in STAGES:
-            raise RigError(f"replay --run: unknown node {name!r}; can run: "
-                           f"{', '.join(n for n in STAGES if n not in ('plant', 'scenario'))}")
         if name in ("plant", "scenario"):
             raise RigError(f"replay --run: {name} produces what the bag already holds; "
                            f"run estimators or the supervisor against it")
-        params = dict(nodes.get(name, {}).get("parameters", {}))
-        if not params:
-            params = {"dt": description.get("dt", 1e-4)}
-            machine = description.get("nodes", {}).get("plant", {}).get("parameters", {}).get("machine")
-            if machine:
-                params["machine"] = machine
+        recorded = nodes.get(name, {})
+        key = (recorded.get("package"), recorded.get("executable"))
+        if key in EXECUTABLES:
+            out[name] = NodeSpec(key[0], key[1], EXECUTABLES[key], dict(recorded.get("parameters", {})))
+            continue
+        if name not in STAGES:
+            raise RigError(f"replay --run: unknown node {name!r}; can run: "
+                           f"{', '.join(n for n in STAGES if n not in ('plant', 'scenario'))}")
+        params = {"dt": description.get("dt", 1e-4)}
+        machine = nodes.get("plant", {}).get("parameters", {}).get("machine")
+        if machine:
+            params["machine"] = machine
         out[name] = NodeSpec(*STAGES[name], config=params)
     return out
 

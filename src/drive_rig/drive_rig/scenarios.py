@@ -36,6 +36,19 @@ class NodeSpec:
         return getattr(importlib.import_module(mod), cls)
 
 
+# every node executable of the rig and the stage it hosts
+EXECUTABLES = {
+    ("drive_plant", "dc_plant"): "drive_plant.dc_plant_stage:DCPlantStage",
+    ("drive_plant", "im_plant"): "drive_plant.im_plant_stage:IMPlantStage",
+    ("drive_control", "dc_controller"): "drive_control.dc_controller_stage:DCControllerStage",
+    ("drive_control", "irfoc_controller"): "drive_control.irfoc_stage:IRFOCStage",
+    ("drive_estimators", "load_torque_observer"):
+        "drive_estimators.load_torque_observer_stage:LoadTorqueObserverStage",
+    ("drive_protection", "supervisor"): "drive_protection.supervisor_stage:SupervisorStage",
+    ("drive_rig", "scenario"): "drive_rig.scenario_stage:ScenarioStage",
+}
+
+# the DC rig's nodes by name
 STAGES = {
     "plant": ("drive_plant", "dc_plant", "drive_plant.dc_plant_stage:DCPlantStage"),
     "controller": ("drive_control", "dc_controller", "drive_control.dc_controller_stage:DCControllerStage"),
