@@ -18,7 +18,8 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "dc_controller = drive_control.dc_controller_node:main"
+            "dc_controller = drive_control.dc_controller_node:main",
+            "irfoc_controller = drive_control.irfoc_node:main",
         ],
     },
 )

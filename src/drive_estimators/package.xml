@@ -7,6 +7,7 @@
   <maintainer email="rig@example.org">Drive rig developers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>drive_core</exec_depend>
+  <exec_depend>drive_plant</exec_depend>
   <exec_depend>drive_ros</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
