@@ -18,7 +18,8 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "dc_plant = drive_plant.dc_plant_node:main"
+            "dc_plant = drive_plant.dc_plant_node:main",
+            "im_plant = drive_plant.im_plant_node:main",
         ],
     },
 )

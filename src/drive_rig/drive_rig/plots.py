@@ -118,13 +118,22 @@ def plot_recording(rec, out_png: str | os.PathLike, title: str | None = None) ->
         The recording has none of these signals.
     """
     S = lambda key, field: _signal(rec, key, field)  # noqa: E731
+    desc = getattr(rec, "description", None) or {}
+    ac = (desc.get("machine") or {}).get("machine", "dc") != "dc"
     panels = []
     speed = [(S("shaft", "velocity"), "measured", {}),
              (S("speed_reference", "velocity"), "reference", {"linestyle": "--"})]
+    if ac:  # the sensorless controller's estimate travels in current_reference.z
+        speed.append((S("current_reference", "z"), "estimated (controller)", {"linestyle": ":"}))
     panels.append(("speed", speed))
     limit = S("protection_limits", "x")
-    current = [(S("phase_currents", "x"), "measured $i_a$", {}),
-               (S("current_reference", "x"), "reference $i_a^*$", {"linestyle": "--"})]
+    if ac:
+        current = [(S("phase_currents", "x"), "measured $i_a$", {"linewidth": 0.6}),
+                   (S("current_reference", "x"), "reference $i_d^*$", {"linestyle": "--"}),
+                   (S("current_reference", "y"), "reference $i_q^*$", {"linestyle": "--"})]
+    else:
+        current = [(S("phase_currents", "x"), "measured $i_a$", {}),
+                   (S("current_reference", "x"), "reference $i_a^*$", {"linestyle": "--"})]
     panels.append(("current", current + ([(limit, "protection limit", {"color": "tab:red",
                                                                          "linestyle": ":"})]
                                          if limit else [])))
@@ -146,8 +155,10 @@ def plot_recording(rec, out_png: str | os.PathLike, title: str | None = None) ->
 
     fig = _figure(len(panels))
     axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
-    ylabels = {"speed": "speed [rad/s]", "current": "armature current [A]",
-               "voltage": "armature voltage [V]", "torque": "torque [N m]",
+    ylabels = {"speed": "speed [rad/s]",
+               "current": "phase current / dq reference [A]" if ac else "armature current [A]",
+               "voltage": "phase voltage [V]" if ac else "armature voltage [V]",
+               "torque": "torque [N m]",
                "protection": "meter [-]"}
     for ax, (kind, sigs) in zip(axes, panels):
         if kind == "protection":

@@ -290,3 +290,42 @@ def repeated_overload(speed: float = 300.0, load: float = 3.0, base_load: float 
                    load_speed_gain={"kind": "pulses", "t0": 0.1, "period": period, "width": width,
                                     "low": base_load / speed, "high": load / speed},
                    parameters=_args(), analysis={"protection": {"t_load": 0.1}})
+
+
+# -- the induction-motor rig of seed 000 (issue 3) -----------------------------------------
+
+def _im_rig(name: str, title: str, *, duration: float, dt: float, seed: int, machine: str,
+            speed_profile: dict, load_profile: dict, load_speed_gain: dict | None = None,
+            estimator: str = "global", energy_meter: bool = True, thermal: bool = True,
+            deep_bar: bool = True, parameters: dict | None = None,
+            analysis: dict | None = None) -> Scenario:
+    """Assemble the IM rig: plant (IM + inverter + dynamo), sensorless IRFOC, supervisor, scenario."""
+    common = {"dt": dt}
+    cfg = {
+        "plant": ("drive_plant", "im_plant",
+                  {**common, "machine": machine, "seed": seed, "thermal": thermal, "deep_bar": deep_bar}),
+        "controller": ("drive_control", "irfoc_controller",
+                       {**common, "machine": machine, "estimator": estimator}),
+        "supervisor": ("drive_protection", "supervisor",
+                       {**common, "machine": machine, "energy_meter": energy_meter}),
+        "scenario": ("drive_rig", "scenario",
+                     {**common, "speed_profile": json.dumps(speed_profile),
+                      "load_profile": json.dumps(load_profile),
+                      "load_speed_gain": json.dumps(load_speed_gain or {"kind": "constant", "value": 0.0})}),
+    }
+    nodes = {n: NodeSpec(pkg, exe, EXECUTABLES[(pkg, exe)], config=c) for n, (pkg, exe, c) in cfg.items()}
+    return Scenario(name=name, title=title, duration=duration, nodes=nodes,
+                    parameters=parameters or {}, analysis=analysis or {})
+
+
+@scenario
+def im_speed_step(speed: float = 1000 * RPM, t_step: float = 0.2, load: float = 0.0,
+                  duration: float = 1.5, dt: float = 2e-4, seed: int = 0,
+                  machine: str = "aeg_eam90sy4") -> Scenario:
+    """Induction motor: sensorless IRFOC speed step from standstill (seed 000's rig)."""
+    return _im_rig("im_speed_step", f"IM sensorless speed step 0 -> {speed / RPM:g} r/min",
+                   duration=duration, dt=dt, seed=seed, machine=machine,
+                   speed_profile={"kind": "ramp", "t0": t_step, "t1": t_step + 0.3, "v0": 0.0, "v1": speed},
+                   load_profile={"kind": "constant", "value": load},
+                   parameters=_args(), analysis={"step": {"signal": "speed", "t0": t_step, "initial": 0.0,
+                                                          "final": speed}})

@@ -51,7 +51,7 @@ sensors:
   adc_bits: 16        # seed 000: 16-bit A/D
   adc_range: 20.0
   current_noise: 0.005
-  speed_window: 0.001
+  speed_window: 0.02  # verification speed: 1024 counts over 20 ms = 0.31 rad/s resolution (seed 000: "variable integration step")
 load:
   tau: 0.005          # dynamo on a resistor bank, armature lag
   T_max: 15.0
