@@ -20,6 +20,7 @@ setup(
         "console_scripts": [
             "dc_controller = drive_control.dc_controller_node:main",
             "irfoc_controller = drive_control.irfoc_node:main",
+            "pmsm_foc_controller = drive_control.pmsm_foc_node:main",
         ],
     },
 )

@@ -20,6 +20,7 @@ setup(
         "console_scripts": [
             "dc_plant = drive_plant.dc_plant_node:main",
             "im_plant = drive_plant.im_plant_node:main",
+            "pmsm_plant = drive_plant.pmsm_plant_node:main",
         ],
     },
 )

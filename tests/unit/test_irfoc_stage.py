@@ -185,15 +185,17 @@ def test_closed_loop_sensorless_tracking(loaded):
     assert stage.estimate.T_stator > 20.0                               # heating has begun
 
 
-def test_respects_the_iq_limit_from_protection():
+def test_respects_the_current_vector_limit_from_protection():
     free, _ = run(make(), 0.4, lambda t: W_REF, limits=lambda t: (100.0, 1.0))
-    lim, _ = run(make(), 0.4, lambda t: W_REF, limits=lambda t: (1.0, 1.0))
-    # k = 0 uses the nominal limit (no limits yet); every later step the 1 A of t_{k-1}
-    assert np.max(np.abs(lim["iq_ref"][1:])) <= 1.0 + 1e-12
-    assert np.max(np.abs(lim["iq_ref"][1:])) == pytest.approx(1.0)   # it is the active bound
+    lim, _ = run(make(), 0.4, lambda t: W_REF, limits=lambda t: (3.0, 1.0))
+    # the supervisor limits |i_s| (what its meter integrates): i_q* gets sqrt(3^2 - i_d*^2);
+    # k = 0 uses the nominal limit (no limits yet), every later step the 3 A of t_{k-1}
+    cap = np.sqrt(np.maximum(9.0 - lim["id_ref"][1:] ** 2, 0.0))
+    assert np.all(np.abs(lim["iq_ref"][1:]) <= cap + 1e-9)
+    assert np.max(np.abs(lim["iq_ref"][1:]) / np.maximum(cap, 1e-9)) == pytest.approx(1.0)  # active
     assert np.max(free["iq_ref"]) > 3.0
     k = int(round(0.15 / DT))
-    print(f"\ni_q limit 1 A: {lim['w'][k] / RPM:.0f} r/min at 0.15 s, {free['w'][k] / RPM:.0f} r/min without")
+    print(f"\n|i_s| limit 3 A: {lim['w'][k] / RPM:.0f} r/min at 0.15 s, {free['w'][k] / RPM:.0f} r/min without")
     assert lim["w"][k] < 0.7 * free["w"][k]          # less torque, slower acceleration
 
 

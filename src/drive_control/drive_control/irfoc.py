@@ -618,7 +618,7 @@ class IRFOCController:
 
     def compute_output(self, t: float, omega_ref: float, i_a: float, i_b: float, i_c: float,
                        dt: float, i_q_limit: float | None = None, V_dc: float | None = None,
-                       omega_meas: float | None = None) -> IRFOCOutput:
+                       omega_meas: float | None = None, i_s_limit: float | None = None) -> IRFOCOutput:
         """Voltage reference for the period ``[t, t + dt)``; the state is not changed.
 
         Parameters
@@ -638,6 +638,9 @@ class IRFOCController:
         omega_meas : float, optional
             Measured (encoder) speed [rad/s]: verification and logging only, never used by
             the control law.
+        i_s_limit : float, optional
+            The protection's stator-current *vector* limit [A amplitude]: ``i_q*`` is capped at
+            ``sqrt(i_s_limit^2 - i_d*^2)`` (default ``config.i_max``).
 
         Returns
         -------
@@ -671,7 +674,11 @@ class IRFOCController:
         imr_ref = flux_reference(w_est, c.imr_rated, c.omega_base)     # field weakening
         e_flux = imr_ref - s.imr
         i_d_ref = self.flux_pi.compute_output(e_flux)                   # flux PI -> i_d*
-        iq_cap = min(i_q_lim, math.sqrt(max(c.i_max ** 2 - i_d_ref ** 2, 0.0)))
+        # the protection limits the stator current vector (seed 000: "iq limited to its rated
+        # value" with the flux current kept): i_q gets what the vector limit leaves after i_d*
+        i_vec = c.i_max if i_s_limit is None else min(c.i_max, max(_finite("IRFOCController.i_s_limit",
+                                                                          i_s_limit), 0.0))
+        iq_cap = min(i_q_lim, math.sqrt(max(i_vec ** 2 - i_d_ref ** 2, 0.0)))
         e_speed = omega_ref - w_est
         i_q_ref = self.speed_pi.compute_output(e_speed, -iq_cap, iq_cap)  # speed PI -> i_q*
 
@@ -734,8 +741,9 @@ class IRFOCController:
 
     def step(self, t: float, omega_ref: float, i_a: float, i_b: float, i_c: float, dt: float,
              i_q_limit: float | None = None, V_dc: float | None = None,
-             omega_meas: float | None = None) -> IRFOCOutput:
+             omega_meas: float | None = None, i_s_limit: float | None = None) -> IRFOCOutput:
         """:meth:`compute_output` then :meth:`update` with the reference applied as is."""
-        out = self.compute_output(t, omega_ref, i_a, i_b, i_c, dt, i_q_limit, V_dc, omega_meas)
+        out = self.compute_output(t, omega_ref, i_a, i_b, i_c, dt, i_q_limit, V_dc, omega_meas,
+                                  i_s_limit)
         self.update(dt)
         return out

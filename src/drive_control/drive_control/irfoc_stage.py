@@ -172,10 +172,11 @@ class IRFOCStage(Stage):
         ref = inputs.get("speed_reference")
         omega_ref = ref["velocity"] if ref is not None and ref["velocity"] is not None else 0.0
         limits = inputs.get("protection_limits")
-        i_q_limit = None
+        i_s_limit = None
         enabled = True
         if limits is not None:
-            i_q_limit, enabled = max(limits["x"], 0.0), limits["y"] >= 0.5
+            # the supervisor limits the current-vector amplitude (what its meter integrates)
+            i_s_limit, enabled = max(limits["x"], 0.0), limits["y"] >= 0.5
         if not enabled:
             if self.enabled:
                 self.reset()   # no wind-up while the gates are blocked
@@ -187,7 +188,7 @@ class IRFOCStage(Stage):
         t = t_ns * 1e-9
         try:
             out = self.core.compute_output(t, omega_ref, cur["x"], cur["y"], cur["z"], self.dt,
-                                           i_q_limit=i_q_limit, V_dc=self.V_dc, omega_meas=w_meas)
+                                           i_s_limit=i_s_limit, V_dc=self.V_dc, omega_meas=w_meas)
             self.core.update(self.dt)
         except InputError as exc:
             self.faults.append(f"t = {t:.6f} s: {exc}")

@@ -158,3 +158,62 @@ def _protection(scenario, rec, t, w, cfg, out):
 
 _ANALYSES = {"step": _step, "seed002": _seed002, "tracking": _tracking,
              "load_step": _load_step, "protection": _protection}
+
+
+def _im_protection(scenario, rec, t, w, cfg, out):
+    """Seed 000 Fig. 9 on an AC machine: the meter integrates the current-vector amplitude
+    ``sqrt(2/3 (ia^2 + ib^2 + ic^2))`` (= |i_dq|) against the rated amplitude, and
+    ``protection_limits.x`` is that amplitude limit (applied by the IRFOC to ``i_q*``)."""
+    from drive_core.machines import rated_current_amplitude
+
+    if not rec.has("protection_limits"):
+        return
+    lim = rec.topic("protection_limits")
+    cur = rec.topic("phase_currents")
+    sup = scenario.nodes["supervisor"].config
+    spec = load_machine_with_overrides(sup["machine"], sup.get("machine_overrides", ""))
+    I_r = rated_current_amplitude(spec)
+    i_vec = np.sqrt((2.0 / 3.0) * (cur.x ** 2 + cur.y ** 2 + cur.z ** 2))
+    t_load = cfg["t_load"]
+    ref = rec.topic("speed_reference")
+    target = float(cfg.get("speed", ref.velocity[-1]))
+    # the window in which "reached" is judged: the load is on and the reference is at the target
+    at_target = ref.t[ref.velocity >= 0.999 * target]
+    t_win = max(t_load, float(at_target[0]) if len(at_target) else t_load)
+    win = t >= t_win
+    # if the speed is still at the target when the window opens (load switched in at the
+    # target), it must first be pushed below 98 % and come back: otherwise it proves nothing
+    below = np.nonzero(win & (w < 0.98 * target))[0]
+    t_from = t_win if (len(w[win]) and w[win][0] < 0.98 * target) else (t[below[0]] if len(below) else t[-1])
+    hit = np.nonzero((t >= t_from) & (w >= 0.98 * target))[0]
+    reached = bool(len(hit))
+    w_max = float(np.max(w[t >= t_load])) if np.any(t >= t_load) else math.nan
+    w_end = float(np.mean(w[t > t[-1] - 0.1]))
+    # trip: the limit drops from the transient value to the rated amplitude after the load
+    above = lim.x > I_r * 1.0001
+    drop = np.nonzero(~above[1:] & above[:-1] & (lim.t[1:] > t_load))[0]
+    d = {"i_rated_amplitude": float(I_r), "i_peak": float(np.max(i_vec)),
+         "i_end": float(np.mean(i_vec[cur.t > cur.t[-1] - 0.1])),
+         "limit_max": float(np.max(lim.x)), "meter_max": float(np.max(lim.z)),
+         "target": target, "speed_max_after_load": w_max, "speed_end": w_end,
+         "target_reached_after_load": reached,
+         "t_reached": float(t[hit[0]]) if reached else None, "t_trip": None}
+    if len(drop):
+        t_trip = float(lim.t[drop[0] + 1])
+        d["t_trip"] = t_trip
+        w_trip = float(np.interp(t_trip, t, w))
+        d["speed_at_trip"] = w_trip
+        out["lines"].append(f"energy meter tripped at t = {t_trip:.3f} s ({t_trip - t_load:.3f} s after the "
+                            f"overload); current-vector peak {d['i_peak']:.2f} A vs rated amplitude "
+                            f"{I_r:.2f} A; speed {w_trip:.1f} rad/s at the trip, {w_end:.1f} rad/s at the end "
+                            f"(target {target:.1f} rad/s)")
+    else:
+        what = ("limit at the rated amplitude throughout (plain limiter)"
+                if not np.any(above) else "no trip")
+        out["lines"].append(f"{what}; current-vector peak {d['i_peak']:.2f} A (rated amplitude {I_r:.2f} A), "
+                            f"meter peak {d['meter_max']:.2f} of threshold; speed max {w_max:.1f}, "
+                            f"end {w_end:.1f} rad/s (target {target:.1f} rad/s)")
+    out["lines"].append("target speed " + (f"reached (>= 98 % at t = {d['t_reached']:.3f} s)" if reached
+                                           else "never reached") + " under the load")
+    out["metrics"]["im_protection"] = d
+_ANALYSES["im_protection"] = _im_protection

@@ -329,3 +329,25 @@ def im_speed_step(speed: float = 1000 * RPM, t_step: float = 0.2, load: float = 
                    load_profile={"kind": "constant", "value": load},
                    parameters=_args(), analysis={"step": {"signal": "speed", "t0": t_step, "initial": 0.0,
                                                           "final": speed}})
+
+
+@scenario
+def im_protection(speed: float = 1000 * RPM, load: float = 12.0, t_load: float = 0.1,
+                  energy_meter: bool = True, duration: float = 2.5, dt: float = 2e-4, seed: int = 0,
+                  machine: str = "aeg_eam90sy4") -> Scenario:
+    """Induction motor overload above rated torque (seed 000 section VI.A, Fig. 9): energy meter vs plain limiter.
+
+    The load is the seed's dynamo on a resistor bank, switched in at ``t_load`` (before the
+    speed ramp 0.2 -> 0.5 s to ``speed``): a torque proportional to speed, ``load`` N m at
+    the target. With the plain limiter (``energy_meter`` false) the current limit stays at
+    the rated amplitude and the drive settles where that torque balances the load, below
+    the target; with the energy meter the transient current lets it reach the target, then
+    the meter trips, the current is limited to rated and the speed falls back.
+    """
+    return _im_rig("im_protection", f"IM overload {load:g} N m at {speed / RPM:g} r/min "
+                   f"({'energy meter' if energy_meter else 'plain limiter'})",
+                   duration=duration, dt=dt, seed=seed, machine=machine, energy_meter=energy_meter,
+                   speed_profile={"kind": "ramp", "t0": 0.2, "t1": 0.5, "v0": 0.0, "v1": speed},
+                   load_profile={"kind": "constant", "value": 0.0},
+                   load_speed_gain={"kind": "step", "t0": t_load, "before": 0.0, "after": load / speed},
+                   parameters=_args(), analysis={"im_protection": {"t_load": t_load, "speed": speed}})
