@@ -123,7 +123,8 @@ def plot_recording(rec, out_png: str | os.PathLike, title: str | None = None) ->
     panels = []
     speed = [(S("shaft", "velocity"), "measured", {}),
              (S("speed_reference", "velocity"), "reference", {"linestyle": "--"})]
-    if ac:  # the sensorless controller's estimate travels in current_reference.z
+    sensorless = ((desc.get("nodes") or {}).get("controller") or {}).get("executable") == "irfoc_controller"
+    if sensorless:  # the sensorless controller's speed estimate travels in current_reference.z
         speed.append((S("current_reference", "z"), "estimated (controller)", {"linestyle": ":"}))
     panels.append(("speed", speed))
     limit = S("protection_limits", "x")

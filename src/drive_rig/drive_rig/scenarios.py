@@ -40,6 +40,8 @@ class NodeSpec:
 EXECUTABLES = {
     ("drive_plant", "dc_plant"): "drive_plant.dc_plant_stage:DCPlantStage",
     ("drive_plant", "im_plant"): "drive_plant.im_plant_stage:IMPlantStage",
+    ("drive_plant", "pmsm_plant"): "drive_plant.pmsm_plant_stage:PMSMPlantStage",
+    ("drive_control", "pmsm_foc_controller"): "drive_control.pmsm_foc_stage:PMSMFOCStage",
     ("drive_control", "dc_controller"): "drive_control.dc_controller_stage:DCControllerStage",
     ("drive_control", "irfoc_controller"): "drive_control.irfoc_stage:IRFOCStage",
     ("drive_estimators", "load_torque_observer"):
@@ -351,3 +353,30 @@ def im_protection(speed: float = 1000 * RPM, load: float = 12.0, t_load: float =
                    load_profile={"kind": "constant", "value": 0.0},
                    load_speed_gain={"kind": "step", "t0": t_load, "before": 0.0, "after": load / speed},
                    parameters=_args(), analysis={"im_protection": {"t_load": t_load, "speed": speed}})
+
+
+# -- the PMSM rig of seed 003 (issue 4) -------------------------------------------------------
+
+@scenario
+def pmsm_speed_step(speed: float = 100.0, t_step: float = 0.02, load: float = 1.9,
+                    harmonics: bool = True, cogging: bool = True, duration: float = 0.5,
+                    dt: float = 1e-4, seed: int = 0, machine: str = "grcar_pmac") -> Scenario:
+    """PMSM (seed 003): FOC with i_d = 0, speed step under 20 % load on the DC load machine; flux harmonics and cogging on."""
+    common = {"dt": dt}
+    cfg = {
+        "plant": ("drive_plant", "pmsm_plant", {**common, "machine": machine, "seed": seed,
+                                                "harmonics": harmonics, "cogging": cogging}),
+        "controller": ("drive_control", "pmsm_foc_controller", {**common, "machine": machine}),
+        "supervisor": ("drive_protection", "supervisor", {**common, "machine": machine}),
+        "scenario": ("drive_rig", "scenario",
+                     {**common, "speed_profile": json.dumps({"kind": "step", "t0": t_step, "before": 0.0,
+                                                             "after": speed}),
+                      "load_profile": json.dumps({"kind": "constant", "value": load}),
+                      "load_speed_gain": json.dumps({"kind": "constant", "value": 0.0})}),
+    }
+    nodes = {n: NodeSpec(pkg, exe, EXECUTABLES[(pkg, exe)], config=c) for n, (pkg, exe, c) in cfg.items()}
+    return Scenario(name="pmsm_speed_step",
+                    title=f"PMSM FOC speed step 0 -> {speed:g} rad/s, load {load:g} N m"
+                          f"{'' if harmonics and cogging else ' (ideal machine)'}",
+                    duration=duration, nodes=nodes, parameters=_args(),
+                    analysis={"step": {"signal": "speed", "t0": t_step, "initial": 0.0, "final": speed}})
