@@ -18,7 +18,8 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "load_torque_observer = drive_estimators.load_torque_observer_node:main"
+            "load_torque_observer = drive_estimators.load_torque_observer_node:main",
+            "pmsm_flux_estimator = drive_estimators.pmsm_flux_estimator_node:main",
         ],
     },
 )

@@ -63,6 +63,15 @@ _TOPICS = [
           "YAML description of the experiment: machine, parameters, gains, seed, version"),
     Topic("diagnostics", "diagnostics", "diagnostic_msgs/msg/DiagnosticArray",
           "per-node health and published-message counts", absolute=True),
+    Topic("flux_coefficients_q", "estimators/flux_coefficients_q", "geometry_msgs/msg/Vector3Stamped",
+          "PMSM flux estimator (seed 003 eq. (10)): x = Psi_q0, y = Psi_q6, z = Psi_q12 [V s], "
+          "the q-axis EMF-flux Fourier coefficients"),
+    Topic("flux_coefficients_d", "estimators/flux_coefficients_d", "geometry_msgs/msg/Vector3Stamped",
+          "PMSM flux estimator: x = Psi_d6, y = Psi_d12 [V s] (d-axis EMF-flux coefficients), "
+          "z = stator resistance of its current model [ohm] (nominal or online estimate, eq. (26))"),
+    Topic("torque_estimate", "estimators/torque", "geometry_msgs/msg/WrenchStamped",
+          "PMSM estimated torque (seed 003 eq. (13)) [N m]: wrench.torque.z from the model "
+          "currents, wrench.force.z from the measured currents"),
 ]
 
 TOPICS: dict[str, Topic] = {t.key: t for t in _TOPICS}

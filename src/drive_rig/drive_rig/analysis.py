@@ -217,3 +217,58 @@ def _im_protection(scenario, rec, t, w, cfg, out):
                                            else "never reached") + " under the load")
     out["metrics"]["im_protection"] = d
 _ANALYSES["im_protection"] = _im_protection
+
+
+def _pmsm_flux(scenario, rec, t, w, cfg, out):
+    """Seed 003 Fig. 3: the Fourier-coefficient estimates (mean over the last ``window`` s)
+    against the plant's true EMF-flux coefficients: the plant node's machine ``psi_pm`` and
+    harmonics (``GRCAR_PMAC_EXTRAS``, or none with ``harmonics`` false) scaled by the magnet
+    remanence ratio at the recorded magnet temperature (``temperature_rotor``)."""
+    from drive_core.pmsm_params import FluxHarmonics, grcar_pmac_extras
+
+    if not (rec.has("flux_coefficients_q") and rec.has("flux_coefficients_d")):
+        out["lines"].append("flux estimation: no flux_coefficients_q/_d in the recording")
+        out["ok"] = False
+        return
+    plant = scenario.nodes["plant"].config
+    spec = load_machine_with_overrides(plant["machine"], plant.get("machine_overrides", ""))
+    extras = grcar_pmac_extras()
+    flux = extras.flux if plant.get("harmonics", True) else FluxHarmonics()
+    th = extras.thermal
+    window = float(cfg.get("window", 0.2))
+    q, d = rec.topic("flux_coefficients_q"), rec.topic("flux_coefficients_d")
+    T_r = rec.topic("temperature_rotor")
+    T_mag = float(np.mean(_at(T_r.t, T_r.temperature, T_r.t[-1] - window, math.inf)))
+    s = 1.0 + th.alpha_pm * (T_mag - th.T_ref)
+    true = flux.emf_coefficients(spec.parameters.psi_pm).scaled(s)
+    t_end = q.t[-1]
+    est = {"Psi_q0": q.x, "Psi_q6": q.y, "Psi_q12": q.z, "Psi_d6": d.x, "Psi_d12": d.y}
+    rows = {}
+    for name, y in est.items():
+        tt = q.t if name.startswith("Psi_q") else d.t
+        final = float(np.mean(_at(tt, y, t_end - window, math.inf)))
+        ref = float(getattr(true, name))
+        ref = 0.0 if abs(ref) < 1e-12 else ref
+        err = final - ref
+        rows[name] = {"estimate": final, "true": ref, "error": err,
+                      "error_pct": 100.0 * err / ref if abs(ref) > 1e-9 else None,
+                      "initial": float(y[0])}
+    R_model = float(np.mean(_at(d.t, d.z, t_end - window, math.inf)))
+    out["metrics"]["pmsm_flux"] = {"window": window, "magnet_temperature": T_mag,
+                                   "remanence_ratio": s, "coefficients": rows, "R_model": R_model}
+    out["lines"].append(f"flux estimates (mean of the last {window:g} s) vs the plant at magnet "
+                        f"temperature {T_mag:.2f} degC (remanence ratio {s:.5f}):")
+    for name, r in rows.items():
+        pct = (f"{r['error_pct']:+.3f} %" if r["error_pct"] is not None
+               else f"{r['error'] * 1e6:+.2f} uVs (true 0)")
+        out["lines"].append(f"  {name}: estimate {r['estimate'] * 1e3:.5f} mVs, true {r['true'] * 1e3:.5f} "
+                            f"mVs, error {pct} (start {r['initial'] * 1e3:.4f} mVs)")
+    out["lines"].append(f"  current-model resistance R^ = {R_model:.4f} ohm")
+    if rec.has("torque_estimate"):
+        te = rec.topic("torque_estimate")
+        sel = te.t >= t_end - window
+        out["metrics"]["pmsm_flux"]["torque_estimate_mean"] = float(np.mean(te.torque_z[sel]))
+        out["metrics"]["pmsm_flux"]["torque_estimate_ripple_pp"] = float(np.ptp(te.torque_z[sel]))
+        out["lines"].append(f"  estimated torque (13): mean {np.mean(te.torque_z[sel]):.4f} N m, "
+                            f"ripple {np.ptp(te.torque_z[sel]):.4f} N m peak to peak")
+_ANALYSES["pmsm_flux"] = _pmsm_flux

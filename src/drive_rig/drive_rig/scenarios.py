@@ -42,6 +42,8 @@ EXECUTABLES = {
     ("drive_plant", "im_plant"): "drive_plant.im_plant_stage:IMPlantStage",
     ("drive_plant", "pmsm_plant"): "drive_plant.pmsm_plant_stage:PMSMPlantStage",
     ("drive_control", "pmsm_foc_controller"): "drive_control.pmsm_foc_stage:PMSMFOCStage",
+    ("drive_estimators", "pmsm_flux_estimator"):
+        "drive_estimators.pmsm_flux_estimator_stage:PMSMFluxEstimatorStage",
     ("drive_control", "dc_controller"): "drive_control.dc_controller_stage:DCControllerStage",
     ("drive_control", "irfoc_controller"): "drive_control.irfoc_stage:IRFOCStage",
     ("drive_estimators", "load_torque_observer"):
@@ -380,3 +382,37 @@ def pmsm_speed_step(speed: float = 100.0, t_step: float = 0.02, load: float = 1.
                           f"{'' if harmonics and cogging else ' (ideal machine)'}",
                     duration=duration, nodes=nodes, parameters=_args(),
                     analysis={"step": {"signal": "speed", "t0": t_step, "initial": 0.0, "final": speed}})
+
+
+@scenario
+def pmsm_flux_estimation(speed: float = 50.0, load: float = 1.9, duration: float = 1.5,
+                         psi0_init: float = 0.85, estimate_resistance: bool = False, tau: float = 0.1,
+                         dt: float = 1e-4, seed: int = 0, machine: str = "grcar_pmac") -> Scenario:
+    """PMSM (seed 003 Fig. 3): Fourier-coefficient flux estimation in steady state at constant speed under 20 % load.
+
+    The pmsm_speed_step node set with the plant started at ``speed`` (constant reference) and
+    the ``pmsm_flux_estimator`` node added; the estimator starts from ``psi0_init`` times the
+    nominal Psi_q0 and zero harmonics and must converge to the plant's Psi_q0, Psi_q6 =
+    0.004 Vs and Psi_q12 = 0.002 Vs (GRCAR_PMAC_EXTRAS).
+    """
+    base = pmsm_speed_step(speed=speed, t_step=0.0, load=load, duration=duration, dt=dt, seed=seed,
+                           machine=machine)
+    nodes = dict(base.nodes)
+    plant = nodes["plant"]
+    nodes["plant"] = NodeSpec(plant.package, plant.executable, plant.stage,
+                              config={**plant.config, "omega0": speed})
+    sc = nodes["scenario"]
+    nodes["scenario"] = NodeSpec(sc.package, sc.executable, sc.stage,
+                                 config={**sc.config, "speed_profile": json.dumps({"kind": "constant",
+                                                                                   "value": speed})})
+    psi_pm = load_machine_with_overrides(machine, "").parameters.psi_pm
+    nodes["pmsm_flux_estimator"] = NodeSpec(
+        "drive_estimators", "pmsm_flux_estimator",
+        EXECUTABLES[("drive_estimators", "pmsm_flux_estimator")],
+        config={"dt": dt, "machine": machine, "design_speed": speed, "tau": tau,
+                "p0": json.dumps([0.0, 0.0, psi0_init * psi_pm, 0.0, 0.0]),
+                "estimate_resistance": estimate_resistance})
+    return Scenario(name="pmsm_flux_estimation",
+                    title=f"PMSM flux estimation (seed 003 Fig. 3) at {speed:g} rad/s, load {load:g} N m",
+                    duration=duration, nodes=nodes, parameters=_args(),
+                    analysis={"pmsm_flux": {"window": 0.2}})
