@@ -7,13 +7,12 @@ before the first). Outputs: the armature voltage command and the current referen
 
 from __future__ import annotations
 
-import json
 import math
 
-from drive_core.errors import InputError, ParameterError
+from drive_core.errors import InputError
 from drive_core.machines import load_machine_with_overrides
 from drive_core.profiles import Profile
-from drive_core.stage import InputSpec, ParamSpec, Stage
+from drive_core.stage import InputSpec, ParamSpec, Stage, json_mapping
 
 from .dc_cascade import make_controller
 
@@ -40,12 +39,7 @@ class DCControllerStage(Stage):
         super().__init__(config)
         c = self.config
         self.spec = load_machine_with_overrides(c["machine"], c["machine_overrides"])
-        try:
-            gains = json.loads(c["gains"]) if c["gains"].strip() else {}
-        except json.JSONDecodeError as exc:
-            raise ParameterError(f"controller.gains: not valid JSON ({exc.msg})") from None
-        if not isinstance(gains, dict):
-            raise ParameterError("controller.gains: must be a JSON mapping of gain names to values")
+        gains = json_mapping(c["gains"], "controller.gains")
         self.kind = c["controller"]
         self.core = make_controller(self.kind, self.spec, self.dt, **gains)
         self.voltage_profile = Profile.parse(c["voltage_profile"], "controller.voltage_profile") \

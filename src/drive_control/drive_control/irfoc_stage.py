@@ -48,13 +48,12 @@ values.
 
 from __future__ import annotations
 
-import json
 import math
 
 from drive_core.errors import InputError, ParameterError
 from drive_core.im_params import ThermalParams
 from drive_core.machines import load_machine_with_overrides
-from drive_core.stage import InputSpec, ParamSpec, Stage
+from drive_core.stage import InputSpec, ParamSpec, Stage, json_mapping
 from drive_estimators.im_estimators import ESTIMATOR_MODES, GlobalEstimator
 
 from .irfoc import IRFOCConfig, IRFOCController
@@ -70,16 +69,6 @@ ESTIMATOR_OUTPUTS = {
     "T_stator": "degC, stator representative temperature (thermal model)",
     "T_rotor": "degC, rotor representative temperature (thermal model)",
 }
-
-
-def _json_mapping(text: str, where: str) -> dict:
-    try:
-        value = json.loads(text) if text.strip() else {}
-    except json.JSONDecodeError as exc:
-        raise ParameterError(f"{where}: not valid JSON ({exc.msg})") from None
-    if not isinstance(value, dict):
-        raise ParameterError(f"{where}: must be a JSON mapping")
-    return value
 
 
 class IRFOCStage(Stage):
@@ -112,7 +101,7 @@ class IRFOCStage(Stage):
             raise ParameterError(f"controller.machine: the IRFOC needs an induction machine, "
                                  f"got {self.spec.machine!r}")
         params = self.spec.parameters
-        gains = _json_mapping(c["gains"], "controller.gains")
+        gains = json_mapping(c["gains"], "controller.gains")
         rated_i = self.spec.rated.I or 2.5
         i_max = c["i_max"] if c["i_max"] > 0 else 2.0 * _SQRT2 * rated_i
         omega_base = c["omega_base"] if c["omega_base"] > 0 else (self.spec.rated.omega or 0.0)
@@ -131,7 +120,7 @@ class IRFOCStage(Stage):
                                  f"got {c['estimator']!r}")
         if not c["estimator_period"] > 0:
             raise ParameterError(f"controller.estimator_period: must be > 0 s, got {c['estimator_period']!r}")
-        thermal = ThermalParams.from_mapping(_json_mapping(c["thermal_params"], "controller.thermal_params"),
+        thermal = ThermalParams.from_mapping(json_mapping(c["thermal_params"], "controller.thermal_params"),
                                              "controller.thermal_params")
         self.estimator = GlobalEstimator.from_mode(params, c["estimator"],
                                                    thermal_period=c["estimator_period"],

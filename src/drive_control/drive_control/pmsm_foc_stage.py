@@ -26,24 +26,13 @@ controller stages.
 
 from __future__ import annotations
 
-import json
 import math
 
 from drive_core.errors import InputError, ParameterError
 from drive_core.machines import load_machine_with_overrides, rated_current_amplitude
-from drive_core.stage import InputSpec, ParamSpec, Stage
+from drive_core.stage import InputSpec, ParamSpec, Stage, json_mapping
 
 from .pmsm_foc import PMSMFOCConfig, PMSMFOCController
-
-
-def _json_mapping(text: str, where: str) -> dict:
-    try:
-        value = json.loads(text) if text.strip() else {}
-    except json.JSONDecodeError as exc:
-        raise ParameterError(f"{where}: not valid JSON ({exc.msg})") from None
-    if not isinstance(value, dict):
-        raise ParameterError(f"{where}: must be a JSON mapping")
-    return value
 
 
 class PMSMFOCStage(Stage):
@@ -69,7 +58,7 @@ class PMSMFOCStage(Stage):
         if self.spec.machine != "pmsm":
             raise ParameterError(f"controller.machine: the PMSM FOC needs a pmsm machine, "
                                  f"got {self.spec.machine!r}")
-        gains = _json_mapping(c["gains"], "controller.gains")
+        gains = json_mapping(c["gains"], "controller.gains")
         if c["i_max"] > 0:
             i_max = c["i_max"]
         else:

@@ -126,6 +126,19 @@ class Stage:
         return {"stage": type(self).__name__, "parameters": dict(self.config)}
 
 
+def json_mapping(text: str, where: str) -> dict:
+    """A JSON-mapping string parameter (gains, overrides) as a dict; "" is {}."""
+    import json
+
+    try:
+        value = json.loads(text) if text.strip() else {}
+    except json.JSONDecodeError as exc:
+        raise ParameterError(f"{where}: not valid JSON ({exc.msg})") from None
+    if not isinstance(value, dict):
+        raise ParameterError(f"{where}: must be a JSON mapping, got {text!r}")
+    return value
+
+
 COMMON_PARAMS = (
     ParamSpec("dt", 1.0e-4, "control period [s]; every node of a run must use the same"),
     ParamSpec("rig_namespace", "/rig", "namespace of the rig's topics"),
