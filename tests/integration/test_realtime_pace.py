@@ -132,7 +132,10 @@ def _settled(run: PacedRun) -> None:
     """No safe state, and over the last 30 % of the run the speed stays within 10 % of the
     reference (a mean alone would let a limit cycle around the reference pass)."""
     lim = run.rec.topic("protection_limits")
-    assert np.all(lim.y >= 0.5), "the supervisor put the rig in safe state"
+    if not np.all(lim.y >= 0.5):
+        st = run.rec.topic("protection_status")
+        words = [x["message"] for arr in st.status for x in arr if x["level"] == 2]
+        raise AssertionError(f"the supervisor put the rig in safe state: {words[:1]}")
     shaft = run.rec.topic("shaft")
     late = shaft.velocity[shaft.t > 0.7 * run.duration]
     assert late.size
