@@ -1,33 +1,13 @@
 """ROS node ``im_plant``: the induction-motor drive plant and the rig's clock (see im_plant_stage)."""
 
 from drive_ros.main import stage_main
-from drive_ros.node import WARN, StageNode
 
 from .im_plant_stage import IMPlantStage
-
-
-class IMPlantNode(StageNode):
-    """Hosts :class:`IMPlantStage`; reports refused (non-finite) commands."""
-
-    def __init__(self, stage_cls=IMPlantStage, **kwargs):
-        super().__init__(stage_cls, **kwargs)
-        self._reported = 0
-
-    def _do_step(self, t_k, inputs):
-        super()._do_step(t_k, inputs)
-        refusals = self.stage.refusals
-        if len(refusals) > self._reported:
-            for text in refusals[self._reported:]:
-                self.get_logger().error(f"command refused, gates blocked: {text}")
-            self._reported = len(refusals)
-            self.health = (max(self.health[0], WARN), f"refused {len(refusals)} command(s): {refusals[-1]}")
-
-    def extra_diagnostics(self):
-        return {"refused_commands": str(len(self.stage.refusals))}
+from .plant_node import PlantNode
 
 
 def main(args=None):
-    stage_main(IMPlantStage, IMPlantNode, args)
+    stage_main(IMPlantStage, PlantNode, args)
 
 
 if __name__ == "__main__":
