@@ -12,10 +12,10 @@ time (lockstep manages a few hundred periods/s here). So the runs use ``dt = 2 m
 current-loop bandwidth lowered to 400 rad/s (``omega_c * dt = 0.8``): 500 periods/s at
 ``real_time_factor`` 1, 1 000 at 2.
 
-What realtime mode does (drive_ros/node.py ``_realtime_tick``): a wall timer at
-``dt / real_time_factor`` steps one period per tick with the latest inputs received, and the
-plant serves its subscriptions between ticks, so each period applies that period's latest
-command; if the graph cannot keep up, simulated time stretches (and the plant says so).
+What realtime mode does (drive_ros/node.py ``_realtime_tick``): lockstep held to the wall
+clock. A timer at ``dt / real_time_factor`` steps a period once it is due and its own inputs
+have come, so each period applies its own command; if the graph cannot keep up, simulated
+time stretches (and the plant says so).
 """
 
 from __future__ import annotations
@@ -96,7 +96,9 @@ def rt1(tmp_path_factory) -> PacedRun:
 
 @pytest.fixture(scope="module")
 def rt2(tmp_path_factory) -> PacedRun:
-    return _run(tmp_path_factory.mktemp("rt2"), rtf=2.0, duration=1.0)
+    # half speed rather than double: 250 periods/s this graph sustains; at 1 000/s it cannot,
+    # and the paced plant then stretches time (it waits for each period's command) by design
+    return _run(tmp_path_factory.mktemp("rt2"), rtf=0.5, duration=0.5)
 
 
 @pytest.fixture(scope="module")
@@ -153,12 +155,12 @@ def test_realtime_stamps_are_still_k_dt_and_nothing_is_lost(rt1):
 
 
 def test_doubling_real_time_factor_halves_the_wall_time(rt1, rt2):
-    # timing only: at 1 000 periods/s this machine's graph may fall behind the plant, and the
-    # launcher stops the lagging nodes as soon as the plant exits (their last outputs missing)
+    # wall seconds per simulated second at factor 0.5 against factor 1: expected 2
     _band(rt2)
-    ratio = rt1.plant_wall / rt2.plant_wall
-    assert 1.3 <= ratio <= 3.5, (f"wall time at real_time_factor 1: {rt1.plant_wall:.3f} s, "
-                                 f"at 2: {rt2.plant_wall:.3f} s (ratio {ratio:.2f}, expected ~2)")
+    ratio = (rt2.plant_wall / rt2.duration) / (rt1.plant_wall / rt1.duration)
+    assert 1.3 <= ratio <= 3.5, (f"wall time per simulated second at real_time_factor 0.5: "
+                                 f"{rt2.plant_wall / rt2.duration:.3f} s, at 1: "
+                                 f"{rt1.plant_wall / rt1.duration:.3f} s (ratio {ratio:.2f}, expected ~2)")
 
 
 def test_speed_approaches_reference_when_the_hold_is_one_period(slow):

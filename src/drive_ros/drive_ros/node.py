@@ -185,7 +185,8 @@ class StageNode(Node):
         if not self.ready or self.finished:
             return
         if self.master and self.shell["pace"] == "realtime":
-            return  # stepped by the wall-clock tick
+            self._realtime_tick()   # an input may complete a period that is already due
+            return
         while True:
             t_k = self._period_stamp(self.k)
             if t_k is None or self._master_done(t_k):
@@ -248,8 +249,6 @@ class StageNode(Node):
             self.wall0 = time.monotonic()
             self._advance()
             return
-        if self.master and self.shell["pace"] == "realtime":
-            return
         if self.wait_started is not None and not self.finished:
             started, missing = self.wait_started
             # the first periods also wait out discovery, which can take seconds under load
@@ -266,6 +265,10 @@ class StageNode(Node):
                 self.wait_started = None
                 self._advance()
 
+    # Paced mode is lockstep held to the wall clock: a period is stepped when it is due AND
+    # its own inputs have come (a command applied late or held over several periods would
+    # destabilise the current loop); an input that stays away past ``input_timeout`` is
+    # declared lost as in lockstep. If the graph cannot keep up, simulated time stretches.
     def _realtime_tick(self) -> None:
         if not self.ready or self.finished:
             return
@@ -275,9 +278,13 @@ class StageNode(Node):
         t_k = self._period_stamp(self.k)
         if self._master_done(t_k):
             return
-        inputs = {spec.key: self.latest.get(spec.key) for spec in self.inputs}
-        for box in self.inbox.values():
-            box.clear()
+        avail = self._available(self.k)
+        missing = [m for m in self.stage.missing(self.k, avail) if m not in self.lost]
+        if missing:
+            if self.wait_started is None:
+                self.wait_started = (time.monotonic(), tuple(missing))
+            return   # this period's inputs are still on their way: the next tick or input retries
+        inputs = {spec.key: avail.get(spec.key, self.latest.get(spec.key)) for spec in self.inputs}
         self._do_step(t_k, inputs)
         if due - self.k > 10 and self.health[0] == OK:
             self.health = (WARN, f"cannot keep up with real time: {due - self.k} periods behind")
