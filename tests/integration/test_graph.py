@@ -4,8 +4,6 @@ Every assertion is on what crossed the topics (the recorded bag), never on a cor
 """
 
 import signal
-import threading
-import time
 
 import numpy as np
 import pytest
@@ -98,15 +96,10 @@ def test_protection_trips_on_sustained_overload_and_not_on_a_short_one(tmp_path)
 
 def test_watchdog_puts_the_rig_in_safe_state_when_the_controller_dies(tmp_path):
     sc = scenarios.make("speed_step", duration=2.0, speed=150.0)
-
-    def kill_controller_later(procs):
-        def killer():
-            time.sleep(4.0)   # discovery + part of the run
-            procs["controller"].send_signal(signal.SIGKILL)
-        threading.Thread(target=killer, daemon=True).start()
-
+    # the controller process crashes (SIGKILL, by its own hand so that it happens in the
+    # run and not during discovery on a loaded machine) at t = 0.5 s
     g = run_graph(sc, tmp_path / "bag", log_dir=tmp_path / "logs", timeout=300,
-                  on_started=kill_controller_later)
+                  node_overrides={"controller": {"kill_at": 0.5}})
     assert g.returncodes["controller"] == -signal.SIGKILL
     rec = read_bag(tmp_path / "bag")
     statuses = _statuses(rec)

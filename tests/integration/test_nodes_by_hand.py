@@ -186,7 +186,7 @@ def _table(specs) -> str:
 
 
 def test_parameter_tables_match_the_param_specs():
-    from drive_ros.node import MASTER_PARAMS, SHELL_PARAMS
+    from drive_ros.shell_params import MASTER_PARAMS, SHELL_PARAMS
     from drive_rig.scenarios import STAGES, NodeSpec
 
     text = DOC.read_text()

@@ -20,6 +20,7 @@ from pathlib import Path
 import yaml
 
 from drive_core.errors import RigError
+from drive_ros.shell_params import SHELL_KEYS
 
 from . import procs
 from .runner import resolve
@@ -48,8 +49,6 @@ def expected_subscribers(scenario: Scenario, record: bool) -> dict[str, dict[str
             for name, stage in stages.items()}
 
 
-SHELL_KEYS = {"expected_subscribers", "input_timeout", "diagnostics_period", "duration", "pace",
-              "real_time_factor", "exit_on_finish"}
 
 
 def with_overrides(scenario: Scenario, overrides: dict | None) -> Scenario:

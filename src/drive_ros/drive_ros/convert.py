@@ -1,4 +1,7 @@
-"""Conversion between rclpy messages and the rig's flat values.
+"""rclpy messages from the rig's flat values (the nodes' ``/diagnostics``).
+
+The lockstep streams cross the topics as CDR bytes (:mod:`drive_core.cdr`); this module
+builds rclpy message objects where a node needs one.
 
 The flat values of each message type are the same as in ``drive_rig.bagio`` (the
 composed run and the bag tools use them without rclpy):
@@ -94,91 +97,3 @@ def to_msg(key: str, t_ns: int, values: dict | None = None, frame_id: str = ""):
             m.status.append(s)
         return m
     raise ValueError(f"no conversion for message type {msg_type}")
-
-
-def from_msg(key: str, msg) -> tuple[int | None, dict]:
-    """Stamp [ns] (None for String) and flat values of an rclpy message of topic ``key``."""
-    msg_type = topic(key).msg_type
-    if msg_type == "geometry_msgs/msg/Vector3Stamped":
-        v = msg.vector
-        return stamp_ns(msg.header.stamp), {"x": v.x, "y": v.y, "z": v.z}
-    if msg_type == "sensor_msgs/msg/JointState":
-        return stamp_ns(msg.header.stamp), {
-            "position": msg.position[0] if len(msg.position) else None,
-            "velocity": msg.velocity[0] if len(msg.velocity) else None,
-            "effort": msg.effort[0] if len(msg.effort) else None,
-        }
-    if msg_type == "geometry_msgs/msg/WrenchStamped":
-        return stamp_ns(msg.header.stamp), {"torque_z": msg.wrench.torque.z,
-                                            "force_z": msg.wrench.force.z}
-    if msg_type == "sensor_msgs/msg/Temperature":
-        return stamp_ns(msg.header.stamp), {"temperature": msg.temperature,
-                                            "variance": msg.variance}
-    if msg_type == "rosgraph_msgs/msg/Clock":
-        return stamp_ns(msg.clock), {}
-    if msg_type == "std_msgs/msg/String":
-        return None, {"data": msg.data}
-    if msg_type == "diagnostic_msgs/msg/DiagnosticArray":
-        status = [{"level": s.level[0] if isinstance(s.level, (bytes, bytearray)) else int(s.level),
-                   "name": s.name, "message": s.message, "hardware_id": s.hardware_id,
-                   "values": {kv.key: kv.value for kv in s.values}} for s in msg.status]
-        return stamp_ns(msg.header.stamp), {"status": status}
-    raise ValueError(f"no conversion for message type {msg_type}")
-
-
-class Filler:
-    """A reusable outgoing message of one topic: ``fill(t_ns, values)`` sets its fields.
-
-    Building a message object costs more than the rest of a node's period (~20 us for a
-    Vector3Stamped with its Header and Time); publishing serialises at once, so one
-    instance per publisher can be refilled every period.
-    """
-
-    def __init__(self, key: str, frame_id: str = ""):
-        self.key = key
-        self.msg_type = topic(key).msg_type
-        self.msg = to_msg(key, 0, {}, frame_id) if self.msg_type != "diagnostic_msgs/msg/DiagnosticArray" else None
-        self._fill = {
-            "geometry_msgs/msg/Vector3Stamped": self._vector3,
-            "sensor_msgs/msg/JointState": self._joint,
-            "geometry_msgs/msg/WrenchStamped": self._wrench,
-            "rosgraph_msgs/msg/Clock": self._clock,
-        }.get(self.msg_type)
-
-    def fill(self, t_ns: int, values: dict):
-        if self._fill is None:
-            return to_msg(self.key, t_ns, values)
-        return self._fill(int(t_ns), values)
-
-    def _stamp(self, stamp, t_ns):
-        stamp.sec = t_ns // NS_PER_S
-        stamp.nanosec = t_ns % NS_PER_S
-
-    def _vector3(self, t_ns, values):
-        m = self.msg
-        self._stamp(m.header.stamp, t_ns)
-        v = m.vector
-        v.x = float(values.get("x", 0.0))
-        v.y = float(values.get("y", 0.0))
-        v.z = float(values.get("z", 0.0))
-        return m
-
-    def _joint(self, t_ns, values):
-        m = self.msg
-        self._stamp(m.header.stamp, t_ns)
-        p, w, e = values.get("position"), values.get("velocity"), values.get("effort")
-        m.position = [float(p)] if p is not None else []
-        m.velocity = [float(w)] if w is not None else []
-        m.effort = [float(e)] if e is not None else []
-        return m
-
-    def _wrench(self, t_ns, values):
-        m = self.msg
-        self._stamp(m.header.stamp, t_ns)
-        m.wrench.torque.z = float(values.get("torque_z", 0.0))
-        m.wrench.force.z = float(values.get("force_z", 0.0))
-        return m
-
-    def _clock(self, t_ns, values):
-        self._stamp(self.msg.clock, t_ns)
-        return self.msg

@@ -19,6 +19,8 @@ lost, the stage sees ``None`` (its safe default) and the node reports ERROR.
 
 from __future__ import annotations
 
+import os
+import signal
 import time
 from collections import defaultdict
 
@@ -29,25 +31,13 @@ from drive_core.errors import ParameterError
 from drive_core.stage import ParamSpec
 from drive_core.topics import topic, topic_name, ros_type
 
-from .convert import Filler, from_msg, to_msg
+from drive_core.cdr import decoder, serializer
+
+from .convert import to_msg
 from .qos import qos_for
+from .shell_params import MASTER_PARAMS, SHELL_PARAMS
 
 OK, WARN, ERROR = 0, 1, 2
-
-SHELL_PARAMS = (
-    ParamSpec("expected_subscribers", "",
-              "per output 'key=n,key=n': wait until each output has n matched subscribers "
-              "before publishing (default 1 each)"),
-    ParamSpec("input_timeout", 5.0, "wall-clock seconds to wait for an input before declaring it lost "
-              "(three times that for the first periods: discovery)"),
-    ParamSpec("diagnostics_period", 1.0, "wall-clock seconds between /diagnostics reports"),
-)
-MASTER_PARAMS = (
-    ParamSpec("duration", 0.0, "simulated seconds to run (0: until stopped)"),
-    ParamSpec("pace", "lockstep", "lockstep (deterministic, default) or realtime (wall-clock)"),
-    ParamSpec("real_time_factor", 1.0, "simulated seconds per wall second when pace = realtime"),
-    ParamSpec("exit_on_finish", False, "exit the process once duration is reached"),
-)
 
 _ROS_TYPES = {bool: "bool", int: "integer", float: "double", str: "string"}
 
@@ -73,7 +63,10 @@ class StageNode(Node):
 
         # outputs
         self.pubs = {}
-        self.fillers = {key: Filler(key) for key in self.stage.OUTPUTS}
+        # CDR bytes in and out (drive_core.cdr, byte-exact with rosbags): building rclpy
+        # message objects costs more than the rest of a node's period (measured: a raw
+        # ping-pong is 1.5-3 x faster than one through message objects)
+        self.encoders = {key: serializer(topic(key).msg_type) for key in self.stage.OUTPUTS}
         for key in self.stage.OUTPUTS:
             t = topic(key)
             self.pubs[key] = self.create_publisher(ros_type(t.msg_type), t.name(self.ns), qos_for(key))
@@ -89,10 +82,13 @@ class StageNode(Node):
             t = topic(spec.key)
             self.subs.append((spec, self.create_subscription(
                 ros_type(t.msg_type), t.name(self.ns),
-                lambda msg, key=spec.key: self._on_input(key, msg), qos_for(spec.key))))
+                lambda raw, key=spec.key, dec=decoder(t.msg_type): self._on_input(key, *dec(raw)),
+                qos_for(spec.key), raw=True)))
         primary = [i for i in self.inputs if i.lag == 0]
         self.primary = primary[0].key if (primary and not master) else None
         self.primary_stamps: list[int] = []     # reactive: stamps of the primary input, in order
+        self.kill_at_ns = (int(round(self.shell["kill_at"] * 1e9)) if self.shell["kill_at"] >= 0
+                           else None)
         self.k = 0
         self.ready = False
         self.wait_started = None
@@ -131,8 +127,7 @@ class StageNode(Node):
         return out
 
     # -- transport ------------------------------------------------------------------
-    def _on_input(self, key: str, msg) -> None:
-        t_ns, values = from_msg(key, msg)
+    def _on_input(self, key: str, t_ns: int, values: dict) -> None:
         if key in self.lost:
             self.lost.discard(key)
             self.get_logger().warn(f"input {key} is back at t = {t_ns * 1e-9:.6f} s")
@@ -147,7 +142,7 @@ class StageNode(Node):
         """Hook for subclasses (the supervisor checks commands here); default nothing."""
 
     def publish(self, key: str, t_ns: int, values: dict) -> None:
-        self.pubs[key].publish(self.fillers[key].fill(t_ns, values))
+        self.pubs[key].publish(self.encoders[key](t_ns, values))
         self.published[key] += 1
 
     def _publish_outputs(self, t_out: int, outputs: dict) -> None:
@@ -204,6 +199,8 @@ class StageNode(Node):
         return self.stage.step(self.k, t_k, inputs)
 
     def _do_step(self, t_k: int, inputs: dict) -> None:
+        if self.kill_at_ns is not None and t_k >= self.kill_at_ns:
+            os.kill(os.getpid(), signal.SIGKILL)   # a crash: no final counts, nothing flushed
         self.wait_started = None
         outputs = self.step_stage(t_k, inputs)
         t_out = t_k + self.stage.dt_ns if self.stage.leading else t_k
