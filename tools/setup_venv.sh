@@ -30,3 +30,6 @@ for d in src/*/; do
   cp "$d/package.xml" ".venv/share/$p/package.xml"
 done
 ln -sf ../lib/drive_rig/rig .venv/bin/rig
+# Compile the numba kernels once (cache=True, next to the sources): the node processes of a
+# graph then load them from the cache instead of all compiling at once in their first period.
+.venv/bin/python -c "from drive_rig.fused import warm_up; warm_up()"

@@ -7,6 +7,9 @@
   <maintainer email="rig@example.org">Drive rig developers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-numba</exec_depend>
+  <exec_depend>python3-rosbags</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

@@ -22,6 +22,9 @@ saturated value (:mod:`drive_control.pi`); in addition the speed integrator is f
 while the voltage is saturated in the direction the speed error pushes (the current loop
 then cannot deliver the requested current, so integrating would only wind up).
 
+One period of it is compiled, :func:`drive_control.control_kernels.cascade_step` (the same
+kernel the fused composed run calls).
+
 Gains (:meth:`CascadeGains.design`):
 
 * current loop, pole-zero cancellation (IMC): :math:`K_{p,i} = L\\omega_c`,
@@ -64,6 +67,7 @@ from typing import Any, Mapping, NamedTuple
 from drive_core.errors import InputError, ParameterError
 from drive_core.machines import DCMachineParams, MachineSpec
 
+from .control_kernels import cascade_step, open_loop_step, pid_speed_step
 from .pi import PI, PID
 
 __all__ = [
@@ -309,26 +313,19 @@ class DCCascadeController:
                     V_dc: float) -> ControlOutput:
         """:meth:`step` with the inputs as arguments (no :class:`ControlInputs` to build)."""
         _check_common(omega_ref, omega_m, i_a, i_max, V_dc)
-        dt = self.dt
         spi = self.speed_pi
         cpi = self.current_pi
-
-        e_w = omega_ref - omega_m
-        p_w = self._b_w * omega_ref - omega_m
-        i_ref = spi.compute_output(e_w, -i_max, i_max, p_input=p_w)
-
-        e_i = i_ref - i_a
-        ff = self._Ke_ff * omega_m
-        u = cpi.compute_output(e_i, -V_dc - ff, V_dc - ff)
-        v_ref = u + ff
-        cpi.update(dt, e_i, u)
-
-        u_unsat = cpi.last_unsaturated
-        sat_hi = u_unsat > u
-        sat_lo = u_unsat < u
-        self.voltage_saturated = sat_hi or sat_lo
-        freeze = (sat_hi and e_w > 0.0) or (sat_lo and e_w < 0.0)
-        spi.update(dt, e_w, i_ref, integrate=not freeze, p_input=p_w)
+        v_ref, i_ref, I_w, u_w, I_i, u_i, u, sat = cascade_step(
+            float(omega_ref), float(omega_m), float(i_a), float(i_max), float(V_dc), self.dt,
+            self._b_w, self._Ke_ff, spi.Kp, spi.Ki, spi.anti_windup, spi.T_t, spi.integral,
+            cpi.Kp, cpi.Ki, cpi.anti_windup, cpi.T_t, cpi.integral)
+        if not (math.isfinite(u_w) and math.isfinite(u_i)):
+            # only a non-finite integrator gets here (the inputs are checked): name the loop
+            bad = spi if not math.isfinite(u_w) else cpi
+            raise InputError(f"{bad.name}: non-finite output (integrator {bad.integral!r})")
+        spi.integral, spi.last_unsaturated, spi.last_output = I_w, u_w, i_ref
+        cpi.integral, cpi.last_unsaturated, cpi.last_output = I_i, u_i, u
+        self.voltage_saturated = sat
         return ControlOutput(v_ref=v_ref, i_ref=i_ref)
 
     def describe(self) -> dict[str, Any]:
@@ -370,8 +367,7 @@ class OpenLoopController:
             v_cmd, v_dc = inp, self.V_dc
         if isinstance(v_cmd, bool) or not isinstance(v_cmd, (int, float)) or not math.isfinite(v_cmd):
             raise InputError(f"controller input v_cmd: must be a finite number [V], got {v_cmd!r}")
-        v = v_dc if v_cmd > v_dc else (-v_dc if v_cmd < -v_dc else float(v_cmd))
-        return ControlOutput(v_ref=v, i_ref=_NAN)
+        return ControlOutput(v_ref=open_loop_step(float(v_cmd), float(v_dc)), i_ref=_NAN)
 
     def step_values(self, omega_ref: float = _NAN, omega_m: float = _NAN, i_a: float = _NAN,
                     i_max: float = _NAN, V_dc: float | None = None, v_cmd: float = _NAN) -> ControlOutput:
@@ -589,11 +585,15 @@ class DCPIDSpeedController:
                     V_dc: float) -> ControlOutput:
         """:meth:`step` with the inputs as arguments; ``i_a`` and ``i_max`` are only checked."""
         _check_common(omega_ref, omega_m, i_a, i_max, V_dc)
-        e = omega_ref - omega_m
-        x = -omega_m if self._on_measurement else e
         pid = self.pid
-        v = pid.compute_output(e, -V_dc, V_dc, d_input=x)
-        pid.update(self.dt, e, v, d_input=x)
+        v, integral, x_lp, started, u_unsat, d = pid_speed_step(
+            float(omega_ref), float(omega_m), float(V_dc), self.dt, self._on_measurement,
+            pid.Kp, pid.Ki, pid.Kd, pid.T_f, pid.anti_windup, pid.T_t,
+            pid.integral, pid._x_lp, pid._started)
+        if not math.isfinite(u_unsat):
+            raise InputError(f"{pid.name}: non-finite output (integrator {pid.integral!r})")
+        pid.integral, pid._x_lp, pid._started = integral, x_lp, started
+        pid.last_unsaturated, pid.last_output, pid.last_derivative = u_unsat, v, d
         return ControlOutput(v_ref=v, i_ref=_NAN)
 
     def describe(self) -> dict[str, Any]:

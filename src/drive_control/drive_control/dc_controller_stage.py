@@ -9,11 +9,14 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from drive_core.errors import InputError
 from drive_core.machines import load_machine_with_overrides
 from drive_core.profiles import Profile
 from drive_core.stage import InputSpec, ParamSpec, Stage, json_mapping
 
+from . import control_kernels as ck
 from .dc_cascade import make_controller
 
 
@@ -102,3 +105,61 @@ class DCControllerStage(Stage):
         d["nominal_machine"] = self.spec.to_mapping()
         d["gains"] = self.core.describe() if hasattr(self.core, "describe") else {}
         return d
+
+    # -- the fused composed run (drive_rig.fused) -------------------------------------
+    FUSED_ROLE = "dc_controller"
+    _KINDS = {"cascade": ck.KIND_CASCADE, "pid": ck.KIND_PID, "open_loop": ck.KIND_OPEN_LOOP}
+
+    def fused_params(self) -> dict:
+        """``cp = [dt, V_dc, i_max_nominal, nan_from_ns, ...]`` then, cascade: ``b_w, Ke_ff,
+        Kp_w, Ki_w, aw_w, T_t_w, Kp_i, Ki_i, aw_i, T_t_i``; seed PID: ``Kp, Ki, Kd, T_f, aw,
+        T_t, derivative on measurement``; and the open-loop voltage profile, encoded."""
+        core = self.core
+        cp = [self.dt, self.V_dc, self.i_max_nominal,
+              float(self.nan_from_ns) if self.nan_from_ns is not None else -1.0]
+        if self.kind == "cascade":
+            s, c = core.speed_pi, core.current_pi
+            cp += [core._b_w, core._Ke_ff, s.Kp, s.Ki, float(s.anti_windup), s.T_t,
+                   c.Kp, c.Ki, float(c.anti_windup), c.T_t]
+        elif self.kind == "pid":
+            p = core.pid
+            cp += [p.Kp, p.Ki, p.Kd, p.T_f, float(p.anti_windup), p.T_t, float(core._on_measurement)]
+        cp += [0.0] * (14 - len(cp))
+        vp = self.voltage_profile if self.voltage_profile is not None else Profile.parse(0.0)
+        return {"cp": np.array(cp, dtype=np.float64), "kind": self._KINDS[self.kind],
+                "use_protection": self.config["use_protection"],
+                "nan_from_ns": -1 if self.nan_from_ns is None else self.nan_from_ns,
+                "voltage_profile": vp.encoded()}
+
+    def fused_state(self) -> np.ndarray:
+        """Cascade ``[I_w, u_w_unsat, u_w, I_i, u_i_unsat, u_i, voltage_saturated, enabled]``;
+        PID ``[I, u_unsat, u, x_lp, started, derivative, 0, enabled]``; open loop
+        ``[0, ..., enabled]``."""
+        x = np.zeros(8)
+        core = self.core
+        if self.kind == "cascade":
+            s, c = core.speed_pi, core.current_pi
+            x[:7] = [s.integral, s.last_unsaturated, s.last_output, c.integral,
+                     c.last_unsaturated, c.last_output, float(core.voltage_saturated)]
+        elif self.kind == "pid":
+            p = core.pid
+            x[:6] = [p.integral, p.last_unsaturated, p.last_output, p._x_lp, float(p._started),
+                     p.last_derivative]
+        x[7] = float(self.enabled)
+        return x
+
+    def fused_restore(self, x: np.ndarray) -> None:
+        """Take the state back from the fused loop."""
+        v = x.tolist()
+        core = self.core
+        if self.kind == "cascade":
+            s, c = core.speed_pi, core.current_pi
+            s.integral, s.last_unsaturated, s.last_output = v[0:3]
+            c.integral, c.last_unsaturated, c.last_output = v[3:6]
+            core.voltage_saturated = bool(v[6])
+        elif self.kind == "pid":
+            p = core.pid
+            p.integral, p.last_unsaturated, p.last_output, p._x_lp = v[0:4]
+            p._started = bool(v[4])
+            p.last_derivative = v[5]
+        self.enabled = bool(v[7])

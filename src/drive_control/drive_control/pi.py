@@ -30,8 +30,10 @@ which the cascade uses to freeze the outer loop while the inner loop is saturate
 ``anti_windup=False`` gives the textbook PI without tracking (the integrator keeps
 integrating the error whatever was applied); it exists to show the difference in tests.
 
-All values are plain Python floats: these cores run once per control period, 10^4-10^6
-times per experiment, where numpy scalars would only add overhead.
+All values are plain Python floats. The arithmetic is compiled once,
+:mod:`drive_control.control_kernels` (``pi_output``, ``pi_integral``, ``pid_derivative``,
+``pid_filter``), the same kernels the fused composed run calls; these classes validate and
+keep the state.
 """
 
 from __future__ import annotations
@@ -39,6 +41,8 @@ from __future__ import annotations
 import math
 
 from drive_core.errors import InputError, ParameterError
+
+from .control_kernels import pi_integral, pi_output, pid_derivative, pid_filter, pid_output
 
 __all__ = ["PI", "PID"]
 
@@ -144,14 +148,11 @@ class PI:
         hi = self.u_max if u_max is None else u_max
         if not lo <= hi:
             _limits(lo, hi, self.name)
-        u = self.Kp * (error if p_input is None else p_input) + self.integral
-        if not math.isfinite(u):
+        u, u_unsat = pi_output(self.Kp, self.integral, float(error if p_input is None else p_input),
+                               float(lo), float(hi))
+        if not math.isfinite(u_unsat):
             raise InputError(f"{self.name}: non-finite error {error!r}")
-        self.last_unsaturated = u
-        if u > hi:
-            u = hi
-        elif u < lo:
-            u = lo
+        self.last_unsaturated = u_unsat
         self.last_output = u
         return u
 
@@ -177,13 +178,10 @@ class PI:
             raise InputError(f"{self.name}: dt must be > 0 s, got {dt!r}")
         if not math.isfinite(u_applied):
             raise InputError(f"{self.name}: non-finite u_applied {u_applied!r}")
-        i = self.integral
-        if integrate:
-            i += self.Ki * dt * error
-        if self.anti_windup:
-            gain = 1.0 if self.T_t <= dt else dt / self.T_t
-            i += gain * (u_applied - (self.Kp * (error if p_input is None else p_input) + self.integral))
-        self.integral = i
+        p = float(error if p_input is None else p_input)
+        self.integral = pi_integral(self.integral, self.Ki, self.T_t, self.anti_windup, float(dt),
+                                    float(error), float(u_applied), self.Kp * p + self.integral,
+                                    bool(integrate))
 
 
 class PID(PI):
@@ -237,11 +235,7 @@ class PID(PI):
         self.last_derivative = 0.0
 
     def _derivative(self, x: float) -> float:
-        if not self._started:
-            return 0.0
-        if self.Kd == 0.0:
-            return 0.0
-        return self.Kd / self.T_f * (x - self._x_lp)
+        return pid_derivative(self._started, self.Kd, self.T_f, float(x), self._x_lp)
 
     def unsaturated(self, error: float, d_input: float | None = None) -> float:
         x = error if d_input is None else d_input
@@ -262,15 +256,11 @@ class PID(PI):
             _limits(lo, hi, self.name)
         x = error if d_input is None else d_input
         d = self._derivative(x)
-        u = self.Kp * error + self.integral + d
-        if not math.isfinite(u):
+        u, u_unsat = pid_output(self.Kp, self.integral, d, float(error), float(lo), float(hi))
+        if not math.isfinite(u_unsat):
             raise InputError(f"{self.name}: non-finite error {error!r} or d_input {d_input!r}")
         self.last_derivative = d
-        self.last_unsaturated = u
-        if u > hi:
-            u = hi
-        elif u < lo:
-            u = lo
+        self.last_unsaturated = u_unsat
         self.last_output = u
         return u
 
@@ -283,17 +273,7 @@ class PID(PI):
             raise InputError(f"{self.name}: non-finite u_applied {u_applied!r}")
         x = error if d_input is None else d_input
         u_unsat = self.Kp * error + self.integral + self._derivative(x)
-        i = self.integral
-        if integrate:
-            i += self.Ki * dt * error
-        if self.anti_windup:
-            gain = 1.0 if self.T_t <= dt else dt / self.T_t
-            i += gain * (u_applied - u_unsat)
-        self.integral = i
-        if not self._started:
-            self._x_lp = x
-            self._started = True
-        elif self.T_f > 0.0:
-            self._x_lp += -math.expm1(-dt / self.T_f) * (x - self._x_lp)
-        else:
-            self._x_lp = x
+        self.integral = pi_integral(self.integral, self.Ki, self.T_t, self.anti_windup, float(dt),
+                                    float(error), float(u_applied), u_unsat, bool(integrate))
+        self._x_lp = pid_filter(self._started, self._x_lp, float(x), float(dt), self.T_f)
+        self._started = True

@@ -15,13 +15,15 @@ Units are those of the signal (rad/s for speed, N m for torque, V for voltage).
 
 from __future__ import annotations
 
-import bisect
 import json
 import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
+import numpy as np
+
 from .errors import ParameterError
+from .profile_kernels import KINDS, profile_value
 
 
 @dataclass(frozen=True)
@@ -85,51 +87,34 @@ class Profile:
         if kind == "pulses" and not (0 < d["width"] <= d["period"]):
             raise ParameterError(f"{what}: pulses need 0 < width <= period")
 
+    def encoded(self) -> tuple:
+        """``(kind code, parameters, point times, point values)`` for
+        :func:`drive_core.profile_kernels.profile_value` (computed once per profile)."""
+        return _encoded(self.spec[0])
+
     def value(self, t: float) -> float:
-        """Profile value at time ``t`` [s]."""
-        d = _cache(self.spec[0])
-        kind = d["kind"]
-        if kind == "constant":
-            return d["value"]
-        if kind == "step":
-            return d["after"] if t >= d["t0"] else d["before"]
-        if kind == "ramp":
-            if t <= d["t0"]:
-                return d["v0"]
-            if t >= d["t1"]:
-                return d["v1"]
-            return d["v0"] + (d["v1"] - d["v0"]) * (t - d["t0"]) / (d["t1"] - d["t0"])
-        if kind == "steps":
-            ts, vs = d["_t"], d["_v"]
-            i = bisect.bisect_right(ts, t) - 1
-            return vs[i] if i >= 0 else 0.0
-        if kind == "pwl":
-            ts, vs = d["_t"], d["_v"]
-            if t <= ts[0]:
-                return vs[0]
-            if t >= ts[-1]:
-                return vs[-1]
-            i = bisect.bisect_right(ts, t) - 1
-            return vs[i] + (vs[i + 1] - vs[i]) * (t - ts[i]) / (ts[i + 1] - ts[i])
-        if kind == "pulses":
-            if t < d["t0"]:
-                return d["low"]
-            n, phase = divmod(t - d["t0"], d["period"])
-            if "count" in d and n >= d["count"]:
-                return d["low"]
-            return d["high"] if phase < d["width"] else d["low"]
-        raise AssertionError(kind)
+        """Profile value at time ``t`` [s] (compiled: :func:`~drive_core.profile_kernels.profile_value`)."""
+        kind, prm, ts, vs = _encoded(self.spec[0])
+        return profile_value(kind, prm, ts, vs, float(t))
 
 
-_PARSED: dict[str, dict] = {}
+_ENCODED: dict[str, tuple] = {}
 
 
-def _cache(text: str) -> dict:
-    d = _PARSED.get(text)
-    if d is None:
+def _encoded(text: str) -> tuple:
+    e = _ENCODED.get(text)
+    if e is None:
         d = json.loads(text)
-        if "points" in d:
-            d["_t"] = [float(p[0]) for p in d["points"]]
-            d["_v"] = [float(p[1]) for p in d["points"]]
-        _PARSED[text] = d
-    return d
+        kind = d["kind"]
+        fields = {"constant": ("value",), "step": ("t0", "before", "after"),
+                  "ramp": ("t0", "t1", "v0", "v1"), "steps": (), "pwl": (),
+                  "pulses": ("t0", "period", "width", "low", "high")}[kind]
+        prm = [float(d[f]) for f in fields]
+        if kind == "pulses":
+            prm += [float(d.get("count", 0)), 1.0 if "count" in d else 0.0]
+        pts = d.get("points", [[0.0, 0.0]])
+        e = (KINDS.index(kind), np.array(prm + [0.0], dtype=np.float64),
+             np.array([float(p[0]) for p in pts], dtype=np.float64),
+             np.array([float(p[1]) for p in pts], dtype=np.float64))
+        _ENCODED[text] = e
+    return e

@@ -35,6 +35,9 @@ The gains place both eigenvalues of the error dynamics :math:`(I - LC)\\Phi` at
 An initial error decays as :math:`(1 + \\omega_o t)e^{-\\omega_o t}` (2 % after
 :math:`\\approx 5.8/\\omega_o`, i.e. 46 ms at the default 2 pi 20 rad/s).
 
+The step is compiled, :func:`drive_estimators.load_torque_kernels.observer_step` (the same
+kernel the fused composed run calls).
+
 Static friction (breakaway) is not modelled: while the shaft is stuck, the unmodelled
 stiction shows up in :math:`\\hat T_L`.
 """
@@ -44,8 +47,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from drive_core.errors import InputError, ParameterError
 from drive_core.machines import DCMachineParams
+
+from .load_torque_kernels import observer_step
 
 __all__ = ["LoadTorqueObserver", "ObserverEstimate"]
 
@@ -84,7 +91,8 @@ class LoadTorqueObserver:
     """
 
     __slots__ = ("machine", "dt", "bandwidth", "omega_eps", "_Kt", "_Tc",
-                 "_p11", "_p12", "_g1", "_l1", "_l2", "_w", "_T", "_u_prev_i", "_w_prev", "_started")
+                 "_p11", "_p12", "_g1", "_l1", "_l2", "_w", "_T", "_u_prev_i", "_w_prev", "_started",
+                 "po")
 
     def __init__(self, machine: DCMachineParams, dt: float, bandwidth: float = 2.0 * math.pi * 20.0,
                  omega_eps: float = 1.0):
@@ -115,6 +123,9 @@ class LoadTorqueObserver:
         self._g1 = g / J
         self._l1 = 1.0 - p * p / p11
         self._l2 = (1.0 - p) ** 2 / p12
+        #: parameter vector of the compiled step (load_torque_kernels.OBSERVER_FIELDS)
+        self.po = np.array([self._Kt, self._Tc, p11, p12, self._g1, self._l1, self._l2,
+                            self.omega_eps], dtype=np.float64)
         self.reset()
 
     @property
@@ -163,19 +174,7 @@ class LoadTorqueObserver:
                 if not good:
                     raise InputError(f"load torque observer input {name}: must be a finite number [{unit}], "
                                      f"got {value!r}")
-        if not self._started:
-            self._w = float(omega_m)
-            self._T = 0.0
-            self._started = True
-        else:
-            w_prev = self._w_prev
-            x = w_prev / self.omega_eps
-            sat = 1.0 if x > 1.0 else (-1.0 if x < -1.0 else x)
-            u = 0.5 * self._Kt * (self._u_prev_i + i_a) - self._Tc * sat
-            w_bar = self._p11 * self._w + self._p12 * self._T + self._g1 * u
-            r = omega_m - w_bar
-            self._w = w_bar + self._l1 * r
-            self._T = self._T + self._l2 * r
-        self._u_prev_i = float(i_a)
-        self._w_prev = float(omega_m)
+        self._w, self._T, self._u_prev_i, self._w_prev, self._started = observer_step(
+            self._w, self._T, self._u_prev_i, self._w_prev, self._started, float(i_a),
+            float(omega_m), self.po)
         return ObserverEstimate(T_L=self._T, omega_m=self._w)

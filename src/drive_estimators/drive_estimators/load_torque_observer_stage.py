@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from drive_core.errors import InputError
 from drive_core.machines import load_machine_with_overrides
 from drive_core.stage import InputSpec, ParamSpec, Stage
@@ -39,3 +41,21 @@ class LoadTorqueObserverStage(Stage):
             self.faults.append(f"t = {t_ns * 1e-9:.6f} s: {exc}")
             return {}   # no estimate for this period (nothing is published rather than a NaN)
         return {"load_torque_estimate": {"torque_z": est.T_L, "force_z": est.omega_m}}
+
+    # -- the fused composed run (drive_rig.fused) -------------------------------------
+    FUSED_ROLE = "load_torque_observer"
+
+    def fused_params(self) -> np.ndarray:
+        """Parameter vector of :func:`drive_estimators.load_torque_kernels.observer_step`."""
+        return self.core.po
+
+    def fused_state(self) -> np.ndarray:
+        """``[omega_hat, T_L_hat, i_prev, omega_prev, started]``."""
+        c = self.core
+        return np.array([c._w, c._T, c._u_prev_i, c._w_prev, float(c._started)])
+
+    def fused_restore(self, x: np.ndarray) -> None:
+        """Take the state back from the fused loop."""
+        c = self.core
+        c._w, c._T, c._u_prev_i, c._w_prev, started = x.tolist()
+        c._started = bool(started)

@@ -44,6 +44,8 @@ from __future__ import annotations
 from drive_core.errors import ParameterError
 from drive_core.machines import ConverterParams
 
+from .plant_kernels import applied_voltage, voltage_error
+
 
 class HBridgeConverter:
     """Average model of a four-quadrant H-bridge (see the module docstring).
@@ -68,11 +70,7 @@ class HBridgeConverter:
 
     def voltage_error(self, i_a: float) -> float:
         """Dead-time and device-drop voltage error [V] for current ``i_a`` [A] (0 at ``i_a = 0``)."""
-        if i_a > 0.0:
-            return -self.dv_error
-        if i_a < 0.0:
-            return self.dv_error
-        return 0.0
+        return voltage_error(float(i_a), self.dv_error)
 
     def applied_voltage(self, v_ref: float, i_a: float) -> float:
         """Average armature voltage [V] applied over a period with the gates enabled.
@@ -83,13 +81,10 @@ class HBridgeConverter:
             Voltage reference [V] (finite; the plant refuses non-finite references before).
         i_a : float
             Armature current at the start of the period [A] (sign of the dead-time error).
+
+        Compiled once: :func:`drive_plant.plant_kernels.applied_voltage`.
         """
-        vdc = self.V_dc
-        v = vdc if v_ref > vdc else (-vdc if v_ref < -vdc else v_ref)
-        if self.dv_error:
-            v += self.voltage_error(i_a)
-            v = vdc if v > vdc else (-vdc if v < -vdc else v)
-        return v
+        return applied_voltage(float(v_ref), float(i_a), self.V_dc, self.dv_error)
 
     def blocked_voltage(self, i_a: float, emf: float) -> float:
         """Terminal voltage [V] with the gates blocked (diode bridge on the DC link).

@@ -14,6 +14,9 @@ One call of :meth:`DCDrivePlant.step` is one control period ``t_k -> t_{k+1}``
 4. the sensors sample the new state at ``t_{k+1}``: current ADC (noise from the plant's own
    ``numpy.random.default_rng(seed)``) and incremental encoder.
 
+The period itself is compiled, :func:`drive_plant.plant_kernels.dc_plant_period` (the same
+kernel the fused composed run calls); this class validates, refuses and keeps the state.
+
 The samples at ``t_k`` are taken once, when the plant reaches ``t_k`` (at construction and at
 the end of each step), so :meth:`DCDrivePlant.measure` may be called any number of times per
 period and the noise sequence depends only on the seed and the number of steps.
@@ -32,6 +35,7 @@ from drive_core.machines import DCMachineParams, MachineSpec
 from .converter import HBridgeConverter
 from .dc_motor import DCMotor, default_substeps
 from .load_machine import LoadMachine
+from .plant_kernels import dc_plant_period
 from .sensors import CurrentADC, IncrementalEncoder
 
 
@@ -167,6 +171,9 @@ class DCDrivePlant:
         self.t_ns = 0
         self._v_avg = 0.0
         self._blocked = False
+        #: plant parameter vector of the compiled period (plant_kernels.PLANT_FIELDS)
+        self.pp = np.array([self.dt, self.substeps, self.converter.V_dc, self.converter.dv_error,
+                            self.load.tau, self.load.T_max], dtype=np.float64)
         self._sample()
 
     # ---------------------------------------------------------------- outputs
@@ -218,30 +225,31 @@ class DCDrivePlant:
         enable = bool(enable)
         message = None
         if not (math.isfinite(v) and math.isfinite(T)):
-            refused = []
-            if not math.isfinite(v):
-                refused.append(f"v_ref = {v!r} V")
-            if not math.isfinite(T):
-                refused.append(f"T_load_cmd = {T!r} N m")
-            message = (f"refused non-finite {' and '.join(refused)} at t = {self.t_ns} ns: "
-                       f"gates blocked for this period (zero torque), command not applied")
+            message = refusal_message(v, T, self.t_ns)
             enable = False
+            v = 0.0
             if not math.isfinite(T):
                 T = self.load.T_cmd
-        load = self.load
-        T_L0 = load.T_L
-        T_inf = load.limit(T)
         m = self.motor
-        if enable:
-            va = self.converter.applied_voltage(v, m.i_a)
-            self._v_avg = m.advance(self.dt, va, T_L0, substeps=self.substeps,
-                                    T_L_inf=T_inf, tau_L=load.tau)
-        else:
-            self._v_avg = m.advance(self.dt, 0.0, T_L0, substeps=self.substeps,
-                                    blocked_vdc=self.converter.V_dc, T_L_inf=T_inf, tau_L=load.tau)
-        load.advance(T_inf, self.dt)
+        z = self.adc._normal() if self.adc.noise else 0.0
+        enc = self.encoder
+        (m.i_a, m.omega_m, m.theta_m, self.load.T_L, self.load.T_cmd, self._v_avg, n_ev,
+         self._i_meas, self._theta_meas, self._omega_meas) = dc_plant_period(
+            m.i_a, m.omega_m, m.theta_m, self.load.T_L, v, T, enable, z, m.pm, self.pp,
+            self.adc.pa, enc.hist, enc.ring, enc.pe)
+        m.n_events += n_ev
         self._blocked = not enable
         self._k += 1
         self.t_ns = self._k * self.dt_ns
-        self._sample()
         return message
+
+
+def refusal_message(v_ref: float, T_load_cmd: float, t_ns: int) -> str:
+    """What the plant says when it refuses a non-finite command at ``t_ns`` [ns]."""
+    refused = []
+    if not math.isfinite(v_ref):
+        refused.append(f"v_ref = {v_ref!r} V")
+    if not math.isfinite(T_load_cmd):
+        refused.append(f"T_load_cmd = {T_load_cmd!r} N m")
+    return (f"refused non-finite {' and '.join(refused)} at t = {t_ns} ns: "
+            f"gates blocked for this period (zero torque), command not applied")

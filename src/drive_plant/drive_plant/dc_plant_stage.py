@@ -7,6 +7,8 @@ measurements into the contract's flat output values. No transport here.
 
 from __future__ import annotations
 
+import numpy as np
+
 from drive_core.machines import load_machine_with_overrides
 
 from .dc_plant import DCDrivePlant
@@ -34,3 +36,35 @@ class DCPlantStage(DrivePlantStage):
             "phase_voltages": {"x": m.v_a, "y": 0.0, "z": 0.0},
             "shaft": {"position": m.theta_m, "velocity": m.omega_m, "effort": m.torque_shaft},
         }
+
+    # -- the fused composed run (drive_rig.fused) -------------------------------------
+    FUSED_ROLE = "dc_plant"
+
+    def fused_params(self) -> dict:
+        """Parameter vectors of :func:`drive_plant.plant_kernels.dc_plant_period`, the
+        encoder's ring buffer (shared, advanced in place) and the ADC (noise source)."""
+        p = self.plant
+        return {"pm": p.motor.pm, "pp": p.pp, "pa": p.adc.pa, "pe": p.encoder.pe,
+                "hist": p.encoder.hist, "ring": p.encoder.ring, "adc": p.adc,
+                "use_protection": self.config["use_protection"], "use_load": self.config["use_load"]}
+
+    def fused_state(self) -> np.ndarray:
+        """``[i_a, omega_m, theta_m, T_L, T_cmd, v_avg, blocked, i_meas, theta_meas,
+        omega_meas, n_events]`` (SI)."""
+        p = self.plant
+        m = p.motor
+        return np.array([m.i_a, m.omega_m, m.theta_m, p.load.T_L, p.load.T_cmd, p._v_avg,
+                         float(p._blocked), p._i_meas, p._theta_meas, p._omega_meas,
+                         float(m.n_events)], dtype=np.float64)
+
+    def fused_restore(self, x: np.ndarray, periods: int) -> None:
+        """Take the state back after the fused loop has advanced ``periods`` periods."""
+        p = self.plant
+        m = p.motor
+        v = x.tolist()
+        m.i_a, m.omega_m, m.theta_m, p.load.T_L, p.load.T_cmd, p._v_avg = v[:6]
+        p._blocked = bool(v[6])
+        p._i_meas, p._theta_meas, p._omega_meas = v[7:10]
+        m.n_events = int(v[10])
+        p._k += periods
+        p.t_ns = p._k * p.dt_ns

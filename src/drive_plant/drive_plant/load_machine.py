@@ -11,7 +11,9 @@ With the command held over a period it is advanced exactly,
 handed to the motor integrator, so the shaft sees the load torque continuously inside the
 period. Sign (rig contract): a positive load torque opposes positive rotation; it is an
 active torque source (at standstill a positive load torque turns the shaft backwards once
-it exceeds the breakaway torque). Its inertia is part of the machine's ``J``.
+it exceeds the breakaway torque). Its inertia is part of the machine's ``J``. The limit and
+the exponential are compiled once (:func:`drive_plant.plant_kernels.load_limit`,
+:func:`~drive_plant.plant_kernels.load_advance`).
 """
 
 from __future__ import annotations
@@ -20,6 +22,8 @@ import math
 
 from drive_core.errors import InputError, ParameterError
 from drive_core.machines import LoadParams
+
+from .plant_kernels import load_advance, load_limit
 
 
 class LoadMachine:
@@ -56,18 +60,15 @@ class LoadMachine:
         """The command limited to ``+-T_max`` [N m]."""
         if not math.isfinite(T_cmd):
             raise InputError(f"load_machine: torque command must be finite, got {T_cmd!r}")
-        m = self.T_max
-        return m if T_cmd > m else (-m if T_cmd < -m else float(T_cmd))
+        return load_limit(float(T_cmd), self.T_max)
 
     def torque_at(self, T_cmd: float, s: float) -> float:
         """Load torque [N m] ``s`` seconds after now with ``T_cmd`` [N m] held (no state change)."""
-        T_inf = self.limit(T_cmd)
-        return T_inf + (self.T_L - T_inf) * math.exp(-s / self.tau)
+        return load_advance(self.T_L, self.limit(T_cmd), float(s), self.tau)
 
     def advance(self, T_cmd: float, dt: float) -> float:
         """Hold ``T_cmd`` [N m] for ``dt`` [s] (exact solution); returns the new ``T_L`` [N m]."""
         T_inf = self.limit(T_cmd)
         self.T_cmd = T_inf
-        if T_inf != self.T_L:
-            self.T_L = T_inf + (self.T_L - T_inf) * math.exp(-dt / self.tau)
+        self.T_L = load_advance(self.T_L, T_inf, float(dt), self.tau)
         return self.T_L

@@ -24,17 +24,22 @@ sample periods, ``omega = (theta_k - theta_{k-N}) / (N dt)``, from a ring buffer
 (4096 counts, 1 ms: 1.534 rad/s); it lags the true speed by half a window. Before the
 window has filled, the difference over the samples there are is used (the first sample,
 with no history, reads 0 rad/s).
+
+Both conversions are compiled once (:func:`drive_plant.plant_kernels.adc_sample`,
+:func:`~drive_plant.plant_kernels.encoder_sample`; the fused composed run calls the same
+kernels); the classes here validate, draw the noise and hold the ring buffer.
 """
 
 from __future__ import annotations
 
 import math
-from collections import deque
 
 import numpy as np
 
 from drive_core.errors import InputError, ParameterError
 from drive_core.machines import SensorParams
+
+from .plant_kernels import adc_sample, encoder_count, encoder_sample
 
 TWO_PI = 2.0 * math.pi
 
@@ -70,7 +75,10 @@ class CurrentADC:
         self.lsb = 2.0 * params.adc_range / 2 ** params.adc_bits
         self._code_min = -(2 ** (params.adc_bits - 1))
         self._code_max = 2 ** (params.adc_bits - 1) - 1
-        self._block: list[float] = []
+        #: parameter vector of the compiled conversion (plant_kernels.ADC_FIELDS)
+        self.pa = np.array([self.gain, self.offset, self.noise, self.range, self.lsb,
+                            self._code_min, self._code_max], dtype=np.float64)
+        self._block = np.empty(0)
         self._pos = 0
 
     @property
@@ -80,11 +88,33 @@ class CurrentADC:
 
     def _normal(self) -> float:
         if self._pos >= len(self._block):
-            self._block = self.rng.standard_normal(_NOISE_BLOCK).tolist()
+            self._block = self.rng.standard_normal(_NOISE_BLOCK)
             self._pos = 0
-        z = self._block[self._pos]
+        z = float(self._block[self._pos])
         self._pos += 1
         return z
+
+    def normals(self, m: int) -> np.ndarray:
+        """The next ``m`` standard normals of this ADC's noise stream (as ``m`` calls of
+        :meth:`sample` would draw them), for a caller that converts ``m`` samples at once
+        (:mod:`drive_rig.fused`); zeros, and nothing drawn, when ``current_noise`` is 0.
+
+        The generator is consumed in the same blocks of ``_NOISE_BLOCK`` normals whichever
+        way the samples are taken, so the sequence depends only on the seed.
+        """
+        out = np.zeros(m)
+        if not self.noise:
+            return out
+        filled = 0
+        while filled < m:
+            if self._pos >= len(self._block):
+                self._block = self.rng.standard_normal(_NOISE_BLOCK)
+                self._pos = 0
+            take = min(m - filled, len(self._block) - self._pos)
+            out[filled:filled + take] = self._block[self._pos:self._pos + take]
+            self._pos += take
+            filled += take
+        return out
 
     def sample(self, i_a: float) -> float:
         """One conversion of the true current ``i_a`` [A]; returns the reading [A].
@@ -93,17 +123,7 @@ class CurrentADC:
         """
         if not math.isfinite(i_a):
             raise InputError(f"sensors.CurrentADC: current must be finite, got {i_a!r}")
-        x = self.gain * i_a + self.offset
-        if self.noise:
-            x += self.noise * self._normal()
-        r = self.range
-        x = r if x > r else (-r if x < -r else x)
-        code = round(x / self.lsb)
-        if code > self._code_max:
-            code = self._code_max
-        elif code < self._code_min:
-            code = self._code_min
-        return code * self.lsb
+        return adc_sample(float(i_a), self._normal() if self.noise else 0.0, self.pa)
 
 
 class IncrementalEncoder:
@@ -129,7 +149,11 @@ class IncrementalEncoder:
         self.window = max(1, round(params.speed_window / dt))
         self._counts_per_rad = params.encoder_cpr / TWO_PI
         self._rad_per_count = TWO_PI / params.encoder_cpr
-        self._hist: deque[int] = deque(maxlen=self.window + 1)
+        #: parameter vector of the compiled sampler (plant_kernels.ENCODER_FIELDS)
+        self.pe = np.array([self._counts_per_rad, self._rad_per_count, self.dt], dtype=np.float64)
+        #: ring buffer of the last ``window + 1`` counts and its ``[filled, head]``
+        self.hist = np.zeros(self.window + 1, dtype=np.int64)
+        self.ring = np.zeros(2, dtype=np.int64)
 
     @property
     def angle_resolution(self) -> float:
@@ -145,7 +169,7 @@ class IncrementalEncoder:
         """Counter value for the true angle ``theta_m`` [rad]: ``floor(theta cpr / 2 pi)``."""
         if not math.isfinite(theta_m):
             raise InputError(f"sensors.IncrementalEncoder: angle must be finite, got {theta_m!r}")
-        return math.floor(theta_m * self._counts_per_rad)
+        return encoder_count(float(theta_m), self._counts_per_rad)
 
     def angle(self, theta_m: float) -> float:
         """Measured (counted) angle [rad] for the true angle ``theta_m`` [rad]."""
@@ -159,9 +183,6 @@ class IncrementalEncoder:
         tuple of float
             ``(measured angle [rad], measured speed [rad/s])``.
         """
-        c = self.count(theta_m)
-        hist = self._hist
-        hist.append(c)
-        m = len(hist) - 1
-        speed = (c - hist[0]) * self._rad_per_count / (m * self.dt) if m else 0.0
-        return c * self._rad_per_count, speed
+        if not math.isfinite(theta_m):
+            raise InputError(f"sensors.IncrementalEncoder: angle must be finite, got {theta_m!r}")
+        return encoder_sample(float(theta_m), self.hist, self.ring, self.pe)

@@ -40,7 +40,9 @@ threshold accumulate and trip when the rests are too short to discharge.
 Integration: the current is taken as constant over each period (the sampled value), so
 :math:`E_{k+1} = \\mathrm{clip}(E_k + (i_k^2 - I_r^2)T_s, 0, E_{max})`, and a sustained
 current :math:`i` trips after :math:`\\lceil E_{threshold}/((i^2 - I_r^2)T_s)\\rceil`
-periods, i.e. at :math:`t \\approx E_{threshold}/(i^2 - I_r^2)`.
+periods, i.e. at :math:`t \\approx E_{threshold}/(i^2 - I_r^2)`. The law is compiled once,
+:func:`drive_protection.protection_kernels.meter_step` (also called by the supervisor and
+the fused composed run).
 """
 
 from __future__ import annotations
@@ -49,6 +51,8 @@ import math
 from dataclasses import dataclass
 
 from drive_core.errors import InputError, ParameterError
+
+from .protection_kernels import meter_step
 
 __all__ = ["EnergyMeter", "MeterState"]
 
@@ -175,16 +179,8 @@ class EnergyMeter:
             if not dt_ok:
                 raise InputError(f"energy meter dt: must be finite and > 0 s, got {dt!r}")
             raise InputError(f"energy meter input i: must be a finite number [A], got {i!r}")
-        E = self.E + (i * i - self._Ir2) * dt
-        if E < 0.0:
-            E = 0.0
-        elif E > self.E_max:
-            E = self.E_max
-        self.E = E
-        if self.tripped:
-            if E <= self.release:
-                self.tripped = False
-        elif E >= self.E_threshold:
-            self.tripped = True
+        self.E, self.tripped = meter_step(self.E, self.tripped, float(i), float(dt), self._Ir2,
+                                          self.E_max, self.E_threshold, self.release)
+        E = self.E
         return MeterState(E=E, tripped=self.tripped,
                           i_limit=self.I_rated if self.tripped else self.i_transient)

@@ -26,6 +26,9 @@ A latched trip (1-3) gives the safe state: ``enable = False`` (gates blocked, ze
 
 Levels: 0 OK; 1 WARN when the meter is at or above ``warn_fraction`` of its threshold or
 the meter's current limit is acting; 2 ERROR for a latched trip.
+
+Checks 1-2 and 4 are compiled (:mod:`drive_protection.protection_kernels`, the same kernels
+the fused composed run calls); the watchdog and the wording stay here.
 """
 
 from __future__ import annotations
@@ -39,6 +42,8 @@ from drive_core.errors import InputError, ParameterError
 from drive_core.machines import MachineSpec
 
 from .energy_meter import EnergyMeter
+from .protection_kernels import (OUT_LATCHED, OUT_METER, OUT_WARN, TRIP_NONE, TRIP_OVERSPEED,
+                                 supervisor_checks, supervisor_decide)
 
 __all__ = ["OK", "WARN", "ERROR", "SupervisorConfig", "SupervisorOutput", "Supervisor",
            "DEFAULT_SOURCES"]
@@ -262,16 +267,10 @@ class Supervisor:
 
         i_ok = _is_finite(i_a)
         if self.tripped_by is None:
-            for (name, topic), v in zip(_SIGNALS, (i_a, omega_m, v_cmd)):
-                if v is None and name == "v_cmd":
-                    continue
-                if not _is_finite(v):
-                    self._latch(f"nan:{name}", f"non-finite {name} ({topic}) = {v!r} at t = {t:.6f} s: "
-                                f"safe state")
-                    break
-        if self.tripped_by is None and abs(omega_m) > c.omega_max:
-            self._latch("overspeed", f"overspeed: |omega_m| = {abs(omega_m):.1f} rad/s > omega_max "
-                        f"{c.omega_max:.1f} rad/s at t = {t:.6f} s: safe state")
+            code = supervisor_checks(TRIP_NONE, _as_float(i_a), _as_float(omega_m), _as_float(v_cmd),
+                                     v_cmd is not None, c.omega_max)
+            if code != TRIP_NONE:
+                self._latch(*latch_words(code, c, t, i_a, omega_m, v_cmd))
         if self.tripped_by is None:
             timeout = c.watchdog_timeout
             for key, seen in last_seen.items():
@@ -288,22 +287,47 @@ class Supervisor:
                     break
 
         meter = self.meter
-        if dt > 0.0 and i_ok:
-            meter.step(dt, abs(i_a))
-        frac = meter.E / c.E_threshold
-        if self.tripped_by is not None:
-            return SupervisorOutput(0.0, False, frac, ERROR, self.trip_message, self.tripped_by)
-        if meter.tripped:
-            return SupervisorOutput(
-                c.I_rated, True, frac, WARN,
-                f"energy meter tripped: current limited to rated {c.I_rated:.4g} A until the meter "
-                f"has discharged (meter {frac:.2f} of threshold)", "energy_meter")
-        if frac >= c.warn_fraction:
-            return SupervisorOutput(
-                c.i_transient, True, frac, WARN,
-                f"overcurrent: energy meter at {frac:.2f} of threshold (limit {c.i_transient:.4g} A, "
-                f"rated {c.I_rated:.4g} A)", None)
-        return SupervisorOutput(c.i_transient, True, frac, OK, "ok", None)
+        (meter.E, meter.tripped, i_limit, enable, frac, level, kind) = supervisor_decide(
+            int(self.tripped_by is not None), meter.E, meter.tripped,
+            float(abs(i_a)) if i_ok else math.nan, dt, meter._Ir2, meter.E_max, c.E_threshold,
+            meter.release, c.I_rated, c.i_transient, c.warn_fraction)
+        return decision_output(c, kind, i_limit, enable, frac, level, self.trip_message,
+                               self.tripped_by)
+
+
+def latch_words(code: int, c: SupervisorConfig, t: float, i_a, omega_m, v_cmd) -> tuple[str, str]:
+    """``(tripped_by, message)`` of a latching trip found by
+    :func:`~drive_protection.protection_kernels.supervisor_checks` at time ``t`` [s]."""
+    if code == TRIP_OVERSPEED:
+        return "overspeed", (f"overspeed: |omega_m| = {abs(omega_m):.1f} rad/s > omega_max "
+                             f"{c.omega_max:.1f} rad/s at t = {t:.6f} s: safe state")
+    name, topic = _SIGNALS[code - 3]
+    v = (i_a, omega_m, v_cmd)[code - 3]
+    return f"nan:{name}", f"non-finite {name} ({topic}) = {v!r} at t = {t:.6f} s: safe state"
+
+
+def decision_output(c: SupervisorConfig, kind: int, i_limit: float, enable: bool, frac: float,
+                    level: int, trip_message: str, tripped_by: str | None) -> SupervisorOutput:
+    """The decision of :func:`~drive_protection.protection_kernels.supervisor_decide` in
+    words (the message of each output kind)."""
+    if kind == OUT_LATCHED:
+        return SupervisorOutput(i_limit, enable, frac, level, trip_message, tripped_by)
+    if kind == OUT_METER:
+        return SupervisorOutput(
+            i_limit, enable, frac, level,
+            f"energy meter tripped: current limited to rated {c.I_rated:.4g} A until the meter "
+            f"has discharged (meter {frac:.2f} of threshold)", "energy_meter")
+    if kind == OUT_WARN:
+        return SupervisorOutput(
+            i_limit, enable, frac, level,
+            f"overcurrent: energy meter at {frac:.2f} of threshold (limit {c.i_transient:.4g} A, "
+            f"rated {c.I_rated:.4g} A)", None)
+    return SupervisorOutput(i_limit, enable, frac, level, "ok", None)
+
+
+def _as_float(v: Any) -> float:
+    """``v`` as a float for the compiled checks; NaN for what is not a finite-able number."""
+    return float(v) if _is_finite(v) or (isinstance(v, float)) else math.nan
 
 
 def _is_finite(v: Any) -> bool:

@@ -12,11 +12,14 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from drive_core.errors import ParameterError
 from drive_core.machines import load_machine_with_overrides, rated_current_amplitude
 from drive_core.stage import InputSpec, ParamSpec, Stage
 
-from .supervisor import Supervisor, SupervisorConfig
+from .protection_kernels import TRIP_CODES, status_due
+from .supervisor import Supervisor, SupervisorConfig, decision_output
 
 LEVEL_WORDS = {0: "OK", 1: "WARN", 2: "ERROR"}
 
@@ -70,7 +73,8 @@ class SupervisorStage(Stage):
             overrides["i_transient"] = I_r  # plain limiter: never above rated
         self.core_config = SupervisorConfig.from_machine(self.spec, **overrides)
         self.core = Supervisor(self.core_config)
-        self.last_status = None
+        self.last_status = None        # (level, trip code) last published
+        self._codes = dict(TRIP_CODES)
         self.next_status_ns = 0
         self.status_period_ns = int(round(c["status_period"] * 1e9))
         self.last_measurement = None
@@ -81,21 +85,36 @@ class SupervisorStage(Stage):
         if not all(math.isfinite(values[a]) for a in ("x", "y", "z")):
             self.pending_nan = "voltage_command"
 
+    def trip_code(self, tripped_by: str | None) -> int:
+        """Integer code of a ``tripped_by`` value (protection_kernels.TRIP_CODES; watchdog keys
+        get the next free codes)."""
+        code = self._codes.get(tripped_by)
+        if code is None:
+            code = self._codes[tripped_by] = max(self._codes.values()) + 1
+        return code
+
     def _outputs(self, t_ns: int, out, force_status: bool = False) -> dict:
         outputs = {"protection_limits": {"x": out.i_limit, "y": 1.0 if out.enable else 0.0,
                                          "z": out.meter_fraction}}
-        status = (out.level, out.tripped_by)  # not the message: it carries the changing meter level
-        if force_status or status != self.last_status or t_ns >= self.next_status_ns:
-            self.last_status = status
+        # (level, tripped_by), not the message: it carries the changing meter level
+        code = self.trip_code(out.tripped_by)
+        last_level, last_code = self.last_status if self.last_status is not None else (-1, -1)
+        if force_status or status_due(out.level, code, last_level, last_code, t_ns,
+                                      self.next_status_ns):
+            self.last_status = (out.level, code)
             self.next_status_ns = t_ns + self.status_period_ns
-            outputs["protection_status"] = {"status": [{
-                "level": out.level, "name": "supervisor", "message": out.message,
-                "hardware_id": self.spec.name,
-                "values": {"state": LEVEL_WORDS.get(out.level, str(out.level)),
-                           "i_limit_A": f"{out.i_limit:.6g}", "enable": str(bool(out.enable)).lower(),
-                           "meter_fraction": f"{out.meter_fraction:.6g}",
-                           "tripped_by": out.tripped_by or ""}}]}
+            outputs["protection_status"] = self.status_values(out)
         return outputs
+
+    def status_values(self, out) -> dict:
+        """The ``protection_status`` flat values of a :class:`SupervisorOutput`."""
+        return {"status": [{
+            "level": out.level, "name": "supervisor", "message": out.message,
+            "hardware_id": self.spec.name,
+            "values": {"state": LEVEL_WORDS.get(out.level, str(out.level)),
+                       "i_limit_A": f"{out.i_limit:.6g}", "enable": str(bool(out.enable)).lower(),
+                       "meter_fraction": f"{out.meter_fraction:.6g}",
+                       "tripped_by": out.tripped_by or ""}}]}
 
     def step(self, k, t_ns, inputs, last_seen=None, now=None):
         i_a = current_magnitude(inputs["phase_currents"], self.three_phase)
@@ -124,3 +143,49 @@ class SupervisorStage(Stage):
         if out.enable or out.tripped_by == before:
             return None
         return self._outputs(t_ns, out, force_status=True)
+
+    # -- the fused composed run (drive_rig.fused) -------------------------------------
+    FUSED_ROLE = "supervisor"
+
+    def fused_unsupported(self) -> str | None:
+        """Why the fused DC loop cannot run this supervisor now (None: it can)."""
+        if self.three_phase:
+            return "three-phase current magnitude (the fused loop is the DC rig's)"
+        if self.core.latched or self.pending_nan is not None:
+            return "a trip is latched or pending"
+        return None
+
+    def fused_params(self) -> np.ndarray:
+        """``[dt, I_r^2, E_max, E_threshold, release, I_rated, i_transient, warn_fraction,
+        omega_max, status_period_ns]`` for :mod:`drive_protection.protection_kernels`."""
+        c, m = self.core_config, self.core.meter
+        return np.array([self.dt, m._Ir2, m.E_max, c.E_threshold, m.release, c.I_rated,
+                         c.i_transient, c.warn_fraction, c.omega_max, float(self.status_period_ns)])
+
+    def fused_state(self) -> np.ndarray:
+        """``[E, meter tripped, last level, last trip code, next status t_ns, last t_ns,
+        last i_a, last omega_m]``."""
+        m = self.core.meter
+        last = self.last_status if self.last_status is not None else (-1, -1)
+        lm = self.last_measurement or (0, 0.0, 0.0)
+        return np.array([m.E, float(m.tripped), last[0], last[1], float(self.next_status_ns),
+                         float(lm[0]), lm[1], lm[2]])
+
+    def fused_restore(self, x: np.ndarray, periods: int) -> None:
+        """Take the state back after ``periods`` fused periods from ``t = 0``."""
+        v = x.tolist()
+        m = self.core.meter
+        m.E, m.tripped = v[0], bool(v[1])
+        if v[2] >= 0:
+            self.last_status = (int(v[2]), int(v[3]))
+        self.next_status_ns = int(v[4])
+        if periods > 0:
+            self.last_measurement = (int(v[5]), v[6], v[7])
+            if self.core._t_start is None:
+                self.core._t_start = 0.0
+
+    def fused_status(self, kind: int, i_limit: float, enable: bool, frac: float, level: int) -> dict:
+        """The ``protection_status`` values of a decision taken in the fused loop."""
+        out = decision_output(self.core_config, kind, i_limit, enable, frac, level,
+                              self.core.trip_message, self.core.tripped_by)
+        return self.status_values(out)

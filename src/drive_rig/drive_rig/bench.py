@@ -8,7 +8,10 @@
    ping-pong round trip, so *per hop* the ratio is steps/s over round trips/s.
 2. Composed-mode simulated seconds per wall second (the same stages in one process,
    no middleware, no bag) against gym-electric-motor's DC motor environment stepped at
-   the same time step in the same run.
+   the same time step in the same run. The composed figure is the fused run (the whole
+   loop compiled, :mod:`drive_rig.fused`; its kernels are compiled, or loaded from numba's
+   cache, before the timing starts); the per-stage Python run of the same stages is
+   printed beside it for context.
 
 Absolute numbers on this machine are noisy; the ratios are what the README reports.
 """
@@ -64,14 +67,19 @@ def graph_steps_per_second(duration: float, record: bool, dt: float = 1e-4,
             "recorder": g.recorder_report.splitlines()[0] if g.recorder_report else ""}
 
 
-def composed_sim_seconds_per_wall_second(duration: float, dt: float = 1e-4) -> dict:
+def composed_sim_seconds_per_wall_second(duration: float, dt: float = 1e-4, fused: bool = True) -> dict:
+    """Speed-step scenario (plant, cascade controller, supervisor, observer, scenario)
+    composed in this process, no sink; ``fused`` selects the compiled loop."""
     sc = scenarios.make("speed_step", duration=duration, dt=dt)
-    run = ComposedRun(sc.stages())
+    run = ComposedRun(sc.stages(), fused=fused)
+    if fused and not run.fused:
+        raise RuntimeError(f"the fused composed run is not available: {run.fused_reason}")
     t0 = time.perf_counter()
     run.run(sc.duration)
     wall = time.perf_counter() - t0
     steps = int(round(duration / dt))
-    return {"steps_per_s": steps / wall, "sim_seconds_per_wall_second": duration / wall, "dt": dt}
+    return {"steps_per_s": steps / wall, "sim_seconds_per_wall_second": duration / wall, "dt": dt,
+            "fused": fused, "hand_over": run.fused_note, "sim_s": duration, "wall_s": wall}
 
 
 def run_bench(duration: float = 3.0, quick: bool = False, dt: float = 1e-4) -> str:
@@ -85,7 +93,12 @@ def run_bench(duration: float = 3.0, quick: bool = False, dt: float = 1e-4) -> s
     results["graph"] = graph_steps_per_second(sim_s, record=False, dt=dt)
     results["graph_recorded"] = graph_steps_per_second(sim_s, record=True, dt=dt)
     results["pingpong_events_after"] = rclpy_pingpong_rate(duration_s=ping_s, executor="events")
-    results["composed"] = composed_sim_seconds_per_wall_second(sim_s, dt=dt)
+    from .fused import warm_up
+
+    results["fused_warm_up_s"] = warm_up()
+    fused_s = 10.0 if quick else 50.0
+    results["composed"] = composed_sim_seconds_per_wall_second(fused_s, dt=dt, fused=True)
+    results["composed_per_stage"] = composed_sim_seconds_per_wall_second(sim_s, dt=dt, fused=False)
     results["gem"] = gem_dc_steps_per_second(dt=dt, n_steps=int(sim_s / dt))
     rt = 0.5 * (results["pingpong_events"]["round_trips_per_s"]
                 + results["pingpong_events_after"]["round_trips_per_s"])
@@ -100,8 +113,12 @@ def run_bench(duration: float = 3.0, quick: bool = False, dt: float = 1e-4) -> s
         f"  lockstep graph, 5 node processes:           {g:,.0f} steps/s  -> {g / rt:.2f} of ping-pong per hop "
         f"(target >= 0.80)",
         f"  lockstep graph + recorder:                  {gr:,.0f} steps/s  -> {gr / rt:.2f} per hop",
-        f"  composed (one process, no middleware):      {c:,.3f} sim s / wall s "
-        f"({results['composed']['steps_per_s']:,.0f} steps/s)",
+        f"  composed, fused (whole loop compiled):      {c:,.3f} sim s / wall s "
+        f"({results['composed']['steps_per_s']:,.0f} steps/s; kernels compiled or loaded "
+        f"from cache before timing: {results['fused_warm_up_s']:.2f} s)",
+        f"  composed, per-stage Python (context):       "
+        f"{results['composed_per_stage']['sim_seconds_per_wall_second']:,.3f} sim s / wall s "
+        f"({results['composed_per_stage']['steps_per_s']:,.0f} steps/s)",
         f"  gym-electric-motor DC env, same dt:         {ge:,.3f} sim s / wall s "
         f"({results['gem']['steps_per_s']:,.0f} steps/s)",
         f"  composed / gym-electric-motor:              {c / ge:.1f} x (target >= 100)",

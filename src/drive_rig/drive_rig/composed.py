@@ -6,10 +6,16 @@ scenario) runs as soon as its inputs for ``k`` are there, then the master (the p
 advances to ``t_{k+1}``. Each output goes to a *sink* (a :class:`drive_rig.bagio.BagWriter`
 for a recording), so the composed run writes the same topics, stamps and values as the
 graph's recorder.
+
+When every stage provides a compiled kernel (the DC rig), the loop runs compiled instead
+(:mod:`drive_rig.fused`, the same kernels the stages call, the same samples bit for bit);
+otherwise, or with ``fused=False``, the stages' Python ``step`` methods are called, and
+:attr:`ComposedRun.fused_reason` says why (e.g. which stage lacks a kernel).
 """
 
 from __future__ import annotations
 
+import logging
 from collections import defaultdict
 from typing import Callable, Iterable
 
@@ -23,7 +29,7 @@ Sink = Callable[[str, int, dict], None]   # (topic key, t_ns, flat values)
 class ComposedRun:
     """Run ``stages`` (exactly one master) in lockstep, in this process."""
 
-    def __init__(self, stages: Iterable[Stage]):
+    def __init__(self, stages: Iterable[Stage], fused: bool = True):
         self.stages = list(stages)
         masters = [s for s in self.stages if s.master]
         if len(masters) != 1:
@@ -37,6 +43,23 @@ class ComposedRun:
         self.dt_ns = self.master.dt_ns
         self.store: dict[str, dict[int, dict]] = defaultdict(dict)
         self.counts: dict[str, int] = defaultdict(int)
+        #: why the compiled (fused) loop is not used; None when it is
+        self.fused_reason: str | None = "fused=False"
+        #: a hand-over from the fused to the per-stage loop in the last run, in words
+        self.fused_note: str | None = None
+        self._plan = None
+        if fused:
+            from .fused import FusedPlan
+
+            self._plan = FusedPlan(self.stages)
+            self.fused_reason = self._plan.reason
+            if self._plan.reason:
+                logging.getLogger(__name__).info("composed run: per-stage loop (%s)", self._plan.reason)
+
+    @property
+    def fused(self) -> bool:
+        """The next :meth:`run` uses the compiled loop."""
+        return self.fused_reason is None
 
     def _emit(self, t_ns: int, outputs: dict, sink: Sink | None) -> None:
         for key, values in outputs.items():
@@ -66,8 +89,17 @@ class ComposedRun:
         for s in self.reactive:
             if s.leading:
                 self._emit(0, s.initial_outputs(), sink)
+        k_start = 0
+        self.fused_note = None
+        if self._plan is not None and self._plan.ok:
+            from .fused import run_fused
+
+            k_start = run_fused(self, self._plan, n_steps, sink, progress)
+            # the stages' state has moved on: another run() of them takes the per-stage loop
+            self._plan = None
+            self.fused_reason = "the stages have run once in this ComposedRun"
         every = max(1, n_steps // 100)
-        for k in range(n_steps + 1):
+        for k in range(k_start, n_steps + 1):
             t_k = k * self.dt_ns
             pending = list(self.reactive)
             while pending:

@@ -14,6 +14,7 @@ controller does.
 
 from __future__ import annotations
 
+from drive_core.profile_kernels import load_command
 from drive_core.profiles import Profile
 from drive_core.stage import InputSpec, ParamSpec, Stage
 
@@ -47,9 +48,7 @@ class ScenarioStage(Stage):
 
     def _at(self, t_ns: int, omega_m: float) -> dict:
         t = t_ns * 1e-9
-        T_L = self.load.value(t)
-        if self.passive:
-            T_L += self.gain.value(t) * omega_m
+        T_L = load_command(*self.load.encoded(), *self.gain.encoded(), self.passive, t, float(omega_m))
         return {"speed_reference": {"position": None, "velocity": self.speed.value(t), "effort": None},
                 "load_torque_command": {"torque_z": T_L, "force_z": 0.0}}
 
@@ -60,3 +59,11 @@ class ScenarioStage(Stage):
         shaft = inputs.get("shaft")
         omega = shaft["velocity"] if shaft is not None and shaft["velocity"] is not None else 0.0
         return self._at(t_ns + self.dt_ns, omega)
+
+    # -- the fused composed run (drive_rig.fused) -------------------------------------
+    FUSED_ROLE = "scenario"
+
+    def fused_params(self) -> dict:
+        """The three profiles encoded for :func:`drive_core.profile_kernels.profile_value`."""
+        return {"speed": self.speed.encoded(), "load": self.load.encoded(),
+                "gain": self.gain.encoded(), "passive": self.passive}
