@@ -21,6 +21,7 @@ setup(
             "dc_controller = drive_control.dc_controller_node:main",
             "irfoc_controller = drive_control.irfoc_node:main",
             "pmsm_foc_controller = drive_control.pmsm_foc_node:main",
+            "robust_motion_controller = drive_control.robust_motion_node:main",
         ],
     },
 )

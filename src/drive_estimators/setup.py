@@ -20,6 +20,8 @@ setup(
         "console_scripts": [
             "load_torque_observer = drive_estimators.load_torque_observer_node:main",
             "pmsm_flux_estimator = drive_estimators.pmsm_flux_estimator_node:main",
+            "im_observer = drive_estimators.im_observer_node:main",
+            "instantaneous_speed_observer = drive_estimators.instantaneous_speed_observer_node:main",
         ],
     },
 )

@@ -18,7 +18,7 @@ from drive_plant.induction_motor import steady_state
 
 DT = 1.0e-4
 F = 50.0
-V_LIN = 540.0 / math.sqrt(3.0)          # linear range of the rig's inverter (311.8 V)
+V_LIN = 540.0 / math.sqrt(3.0)          # linear range of a 540 V inverter (311.8 V)
 V_RUN = 300.0                           # peak phase voltage of the V/f tests (inside it)
 W_SYNC = 2.0 * math.pi * F / 2          # 157.08 rad/s
 
@@ -109,13 +109,40 @@ def test_inverter_clips_to_linear_range_and_drops_zero_sequence():
     assert (va, vb) == pytest.approx(clarke(-10.8, 10.8, 10.8))
 
 
+def test_inverter_overmodulation_realises_the_hexagon():
+    V = 556.0
+    inv = ThreePhaseInverter(ConverterParams(V_dc=V), overmodulation=True)
+    for th, r in ((0.0, 2 * V / 3), (math.pi / 6, V / math.sqrt(3)), (0.4, None)):
+        va, vb = inv.applied_vector(tuple(900.0 * math.cos(th - k * 2 * math.pi / 3) for k in range(3)))
+        a, b, c = inverse_clarke(va, vb)
+        assert max(a, b, c) - min(a, b, c) == pytest.approx(V, rel=1e-12)   # on the boundary
+        assert math.atan2(vb, va) == pytest.approx(th, abs=1e-12)          # at constant angle
+        if r is not None:
+            assert math.hypot(va, vb) == pytest.approx(r, rel=1e-12)
+    # inside the hexagon but outside the circle: applied as is
+    ref = tuple(330.0 * math.cos(0.1 - k * 2 * math.pi / 3) for k in range(3))
+    assert inv.applied_voltage(ref) == pytest.approx(ref, abs=1e-9)
+    # the rated phase peak 326.6 V rotating: the hexagon cuts only short arcs, the
+    # fundamental keeps 99.6 % (the circle alone: 321/326.6 = 98.3 %)
+    th = np.linspace(0, 2 * math.pi, 3600, endpoint=False)
+    v = np.array([inv.applied_vector(tuple(326.6 * math.cos(t - k * 2 * math.pi / 3) for k in range(3)))
+                  for t in th])
+    fund = np.mean(v[:, 0] * np.cos(th) + v[:, 1] * np.sin(th))
+    assert 0.995 * 326.6 < fund < 326.6
+
+
 def test_plant_applies_clipped_voltage(spec):
-    plant = IMDrivePlant(spec, DT, thermal=False)
+    plant = IMDrivePlant(spec, DT, thermal=False, overmodulation=False)
+    v_lin = spec.converter.V_dc / math.sqrt(3.0)
     ref = tuple(600.0 * math.cos(-k * 2 * math.pi / 3) for k in range(3))
     plant.step(ref, 0.0)
     v = plant.measure().v_abc
-    assert math.hypot(*clarke(*v)) == pytest.approx(V_LIN, rel=1e-12)
-    assert v[0] == pytest.approx(V_LIN)
+    assert math.hypot(*clarke(*v)) == pytest.approx(v_lin, rel=1e-12)
+    assert v[0] == pytest.approx(v_lin)
+    # the rig's default inverter overmodulates: on a phase axis up to 2/3 V_dc
+    plant = IMDrivePlant(spec, DT, thermal=False)
+    plant.step(ref, 0.0)
+    assert plant.measure().v_abc[0] == pytest.approx(2.0 / 3.0 * spec.converter.V_dc)
 
 
 def test_measured_currents_sum_to_zero_with_adc_resolution(run_up, spec):

@@ -17,7 +17,7 @@ import pytest
 
 from drive_control.irfoc import (IRFOCConfig, IRFOCController, SimulatedMotor, SimulatedMotorState,
                                  clarke, flux_reference, inverse_clarke, inverse_park,
-                                 limit_voltage, park)
+                                 limit_voltage, limit_voltage_hexagon, line_voltages, park)
 from drive_core.errors import InputError, ParameterError
 from drive_core.machines import load_machine
 from tests.exact_im import ExactIM
@@ -96,6 +96,32 @@ def test_limit_voltage_d_priority():
     assert lim and ud == 60.0 and uq == pytest.approx(80.0)
     ud, uq, lim = limit_voltage(-150.0, 5.0, 100.0)
     assert lim and ud == -100.0 and uq == 0.0
+
+
+def test_limit_voltage_hexagon_is_the_inverters_range_with_d_priority():
+    V = 556.0
+    # the hexagon: radius 2/3 V_dc on a phase axis, V_dc/sqrt(3) between two of them
+    for phi, r in ((0.0, 2 * V / 3), (math.pi / 6, V / math.sqrt(3)), (math.pi / 3, 2 * V / 3)):
+        ud, uq, lim = limit_voltage_hexagon(0.0, 1000.0, phi - math.pi / 2, V)
+        assert lim and ud == 0.0 and uq == pytest.approx(r, rel=1e-12)
+    # inside: unchanged; on the boundary the largest line voltage is exactly V_dc
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        ud, uq, th = rng.uniform(-400, 400), rng.uniform(-400, 400), rng.uniform(-4, 4)
+        d, q, lim = limit_voltage_hexagon(ud, uq, th, V)
+        span = max(abs(x) for x in line_voltages(*inverse_park(d, q, th)))
+        if lim:
+            assert span <= V * (1 + 1e-12)
+            assert abs(q) <= abs(uq)
+            if d == ud:                               # d kept: q cut to the boundary
+                assert span == pytest.approx(V, rel=1e-9)
+            else:                                     # d alone too large: cut to fit alone
+                assert abs(d) < abs(ud)
+        else:
+            assert (d, q) == (ud, uq) and span <= V
+    # d priority: a large q is cut first
+    d, q, lim = limit_voltage_hexagon(-50.0, 900.0, 0.3, V)
+    assert lim and d == -50.0 and 0 < q < 900.0
 
 
 def test_flux_reference_field_weakening():
@@ -268,7 +294,32 @@ def test_field_weakening_reduces_flux_above_base_speed():
     assert ss["imr_ref"].mean() == pytest.approx(expected, rel=1e-3)
     assert ss["imr"].mean() == pytest.approx(expected, rel=0.01)
     assert abs(ss["w"].mean() - w2) / RPM < 1.0
-    assert np.all(np.hypot(r["u_d"], r["u_q"]) <= SPEC.converter.V_dc / math.sqrt(3) + 1e-9)
+    # steady field weakening stays in the linear range; transients may use the hexagon
+    assert np.all(np.hypot(ss["u_d"], ss["u_q"]) <= SPEC.converter.V_dc / math.sqrt(3) + 1e-9)
+    assert np.all(np.hypot(r["u_d"], r["u_q"]) <= 2.0 / 3.0 * SPEC.converter.V_dc + 1e-9)
+
+
+def test_rated_point_needs_overmodulation_on_the_rectifier_link():
+    """Hot machine (Rs 9.68, Rr 5.99 ohm) at 1420 r/min and rated 6.7 N m: |u| exceeds the
+    linear range V_dc/sqrt(3) = 321 V of the 556 V link; the hexagon holds the speed, the
+    circle alone cannot (the drive is voltage-limited and sags)."""
+    hot = P.replace(Rs=9.68, Rr=5.99)
+    W = SPEC.rated.omega
+    err = {}
+    for om in (True, False):
+        r, _, _ = run(1.3, ramp_to(W, t0=0.1, t_ramp=0.4), lambda t: SPEC.rated.T if t >= 0.55 else 0.0,
+                      ctrl=make(hot, overmodulation=om), plant_params=hot)
+        ss = window(r, 1.0, 1.3)
+        err[om] = (ss["w"].mean() - W) / RPM
+        u = np.hypot(ss["u_d"], ss["u_q"])
+        if om:
+            assert u.max() > SPEC.converter.V_dc / math.sqrt(3) + 5.0
+        else:
+            assert u.max() <= SPEC.converter.V_dc / math.sqrt(3) + 1e-9
+    print(f"\nrated point, hot: speed error {err[True]:.3f} r/min with overmodulation, "
+          f"{err[False]:.1f} r/min in the linear range only")
+    assert abs(err[True]) < 0.5
+    assert err[False] < -10.0
 
 
 def test_anti_windup_under_iq_limit():

@@ -86,7 +86,8 @@ def loaded():
 def test_contract_flat_values_and_stamps():
     stage = make()
     assert stage.name == "controller" and not stage.leading and not stage.master
-    assert stage.OUTPUTS == ("voltage_command", "current_reference")
+    assert stage.OUTPUTS == ("voltage_command", "current_reference", "load_torque_estimate",
+                             "rfoc_currents", "im_parameter_estimate")
     keys = {i.key: i.lag for i in stage.inputs_used()}
     assert keys == {"phase_currents": 0, "shaft": 0, "speed_reference": 0, "protection_limits": 1}
     # k = 0: the lagged limits are not waited for; from k = 1 they are
@@ -96,9 +97,12 @@ def test_contract_flat_values_and_stamps():
     rec = []
     r, _ = run(stage, 0.1, ramp(t0=0.0), record=rec)
     for out in rec:
-        assert set(out) == {"voltage_command", "current_reference"}
-        for v in out.values():
+        assert set(out) == set(stage.OUTPUTS)
+        assert set(out["load_torque_estimate"]) == {"torque_z", "force_z"}
+        for key in ("voltage_command", "current_reference", "rfoc_currents", "im_parameter_estimate"):
+            v = out[key]
             assert set(v) == {"x", "y", "z"} and all(type(x) is float for x in v.values())
+        assert out["load_torque_estimate"]["force_z"] == out["current_reference"]["z"]
     # a balanced command: va* + vb* + vc* = 0
     assert np.max(np.abs(r["va"] + r["vb"] + r["vc"])) < 1e-9
     assert np.max(np.abs(r["va"])) > 10.0

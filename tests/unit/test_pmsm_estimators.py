@@ -195,3 +195,19 @@ def test_estimator_inputs_are_checked(P):
         FourierFluxEstimator(P, gamma=-1.0)
     with pytest.raises(ParameterError, match="p0"):
         FourierFluxEstimator(P, p0=(1.0, 2.0))
+
+
+def test_fourier_estimator_stays_stable_at_high_speed(P, X):
+    """At 200 rad/s (12th harmonic at 1.5 kHz, 10 kHz sampling) the sampled-data gradient keeps
+    the 12th-harmonic adaptation stable (pairing the held error with the turning regressor
+    made it diverge there: Psi^_q12 beyond 0.3 Vs within 0.2 s)."""
+    wm = 200.0
+    plant = PMSMMotor(P, X, omega_m=wm)
+    est = FourierFluxEstimator.design(P, P.p * wm, tau=0.1)
+    rec = run(P, plant, wm, 0.4, [est])
+    q12 = np.array([r[5][0].coefficients.Psi_q12 for r in rec])
+    got, true = est.coefficients, plant.emf_coefficients()
+    assert np.all(np.abs(q12) < 0.01)
+    assert got.Psi_q0 == pytest.approx(true.Psi_q0, rel=1e-3)
+    assert got.Psi_q6 == pytest.approx(0.004, rel=0.05)
+    assert got.Psi_q12 == pytest.approx(0.002, rel=0.1)

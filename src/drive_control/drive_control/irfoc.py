@@ -30,17 +30,21 @@ linear T-circuit (derivation in ``docs/irfoc.md``). Assumptions where the extrac
 * positive load torque opposes positive rotation (rig contract).
 
 :class:`SimulatedMotor` integrates (1) driven by the voltage references and the estimated
-load torque ("simulated motor", Fig. 2). The load torque is adapted by a PI on
-:math:`i_q^{meas} - i_q^{sim}` (measured currents transformed with the simulated flux angle):
-if the simulated motor carries too little load it runs too fast, its slip and hence its
-:math:`i_q` are smaller than the real ones, and the PI raises :math:`\\hat T_L`.
+load torque ("simulated motor", Fig. 2). The load torque is adapted by a controller (a
+lead filter and a PI, designed on the loop's linearisation in
+:mod:`drive_control.irfoc_design`) on :math:`i_q^{meas} - i_q^{sim}` (measured currents
+transformed with the simulated flux angle): if the simulated motor carries too little load
+it runs too fast, its slip and hence its :math:`i_q` are smaller than the real ones, and the
+controller raises :math:`\\hat T_L`.
 
 :class:`IRFOCController` closes the loops of Fig. 2 on the simulated motor's estimates:
 flux PI (:math:`|i_{mr}|^* - |i_{mr}| \\to i_d^*`), speed PI
-(:math:`\\omega^* - \\hat\\omega_m \\to i_q^*`, limited by the protection's ``i_q`` limit),
+(:math:`\\omega^* - \\hat\\omega_m \\to i_q^*`, plus the load feed-forward
+:math:`\\hat T_L/(K_t|i_{mr}|)`, limited by the protection's ``i_q`` limit),
 and the current ("torque") PIs whose outputs correct the target voltages computed from
 (1a)-(1b) in steady state (the RFOC decoupling / feed-forward); the voltage vector is limited
-to the inverter's linear range :math:`V_{dc}/\\sqrt3`. The measured speed is an input for
+to the inverter's hexagon (overmodulation, :func:`limit_voltage_hexagon`) or to its linear
+range :math:`V_{dc}/\\sqrt3`. The measured speed is an input for
 logging only: it never enters the control law.
 
 Conventions (``docs/architecture.md``): explicit state, two-phase
@@ -60,7 +64,7 @@ from .pi import PI
 
 __all__ = ["SimulatedMotor", "SimulatedMotorState", "IRFOCConfig", "IRFOCController",
            "IRFOCOutput", "flux_reference", "clarke", "inverse_clarke", "park", "inverse_park",
-           "limit_voltage"]
+           "limit_voltage", "limit_voltage_hexagon", "line_voltages"]
 
 _SQRT3 = math.sqrt(3.0)
 _TWO_PI = 2.0 * math.pi
@@ -138,6 +142,63 @@ def limit_voltage(u_d: float, u_q: float, u_max: float) -> tuple[float, float, b
     return u_d, u_q, limited
 
 
+def line_voltages(x_alpha: float, x_beta: float) -> tuple[float, float, float]:
+    """Line-to-line voltages ``(v_ab, v_bc, v_ca)`` [V] of an amplitude-invariant vector."""
+    h = 0.5 * _SQRT3 * x_beta
+    return 1.5 * x_alpha - h, _SQRT3 * x_beta, -1.5 * x_alpha - h
+
+
+def limit_voltage_hexagon(u_d: float, u_q: float, theta: float,
+                          V_dc: float) -> tuple[float, float, bool]:
+    """Limit a dq voltage to the two-level inverter's hexagon, d-axis priority (overmodulation).
+
+    Over one PWM period a two-level inverter on the DC link ``V_dc`` realises, as its
+    average, any stator voltage vector whose three line-to-line voltages lie within
+    ``+-V_dc`` (the hexagon of the six active vectors, radius ``2/3 V_dc`` at the vertices,
+    ``V_dc/sqrt(3)`` at the side centres; SVPWM's zero-sequence injection uses the whole
+    range). The circle ``V_dc/sqrt(3)`` inscribed in it is the linear range of a *rotating*
+    vector; beyond it (overmodulation zone I) the average vector of each period is still
+    exact, the rotating fundamental gains up to the hexagon and low-order harmonics appear.
+
+    The vector ``(u_d, u_q)`` is turned to the stationary frame at ``theta`` [rad]; the d part
+    is kept up to the hexagon, the q part gets the range that remains (each line voltage is
+    linear in ``u_q``, so the admissible ``u_q`` is an interval computed in closed form).
+
+    Parameters
+    ----------
+    u_d, u_q : float
+        Voltage in the frame at ``theta`` [V].
+    theta : float
+        Frame angle [rad] (the angle the voltage is applied at).
+    V_dc : float
+        DC-link voltage [V], > 0.
+
+    Returns
+    -------
+    (u_d, u_q, limited) : (float, float, bool)
+    """
+    c, s = math.cos(theta), math.sin(theta)
+    a = line_voltages(c, s)            # line voltages per volt of u_d
+    b = line_voltages(-s, c)           # ... per volt of u_q
+    limited = False
+    a_max = max(abs(x) for x in a)
+    if abs(u_d) * a_max > V_dc:
+        u_d, limited = math.copysign(V_dc / a_max, u_d), True
+    lo, hi = -math.inf, math.inf
+    for ai, bi in zip(a, b):
+        if abs(bi) < 1e-12:
+            continue
+        s1, s2 = (-V_dc - u_d * ai) / bi, (V_dc - u_d * ai) / bi
+        if s1 > s2:
+            s1, s2 = s2, s1
+        lo, hi = max(lo, s1), min(hi, s2)
+    if u_q > hi:
+        u_q, limited = hi, True
+    elif u_q < lo:
+        u_q, limited = lo, True
+    return u_d, u_q, limited
+
+
 def flux_reference(omega_m: float, imr_rated: float, omega_base: float) -> float:
     """Rotor magnetising-current reference with field weakening (seed 000, §II).
 
@@ -200,6 +261,10 @@ class SimulatedMotor:
         Integral gain of the load-torque adaptation [N m / (A s)].
     T_L_max : float
         Limit of the load-torque estimate, ``|T_L_est| <= T_L_max`` [N m].
+    load_wz, load_wp : float
+        Zero and pole [rad/s] of a lead filter ``(1 + s/w_z)/(1 + s/w_p)`` on the ``i_q``
+        mismatch ahead of the PI (Tustin at the control period); 0 (default): no lead, the
+        plain PI. Design: :meth:`IRFOCConfig.for_machine` and :mod:`drive_control.irfoc_design`.
     omega_stribeck : float
         Stribeck speed [rad/s] of the friction decay from ``T_static`` to ``T_coulomb``;
         0 (default): Karnopp friction, ``T_static`` only at standstill.
@@ -214,9 +279,17 @@ class SimulatedMotor:
 
     def __init__(self, params: InductionMachineParams, load_Kp: float, load_Ki: float,
                  T_L_max: float = 30.0, omega_stribeck: float = 0.0, static_friction: bool = True,
-                 imr_min: float = 1e-3, n_sub: int = 1):
+                 imr_min: float = 1e-3, n_sub: int = 1, load_wz: float = 0.0, load_wp: float = 0.0):
         if not isinstance(params, InductionMachineParams):
             raise ParameterError(f"SimulatedMotor.params: must be InductionMachineParams, got {type(params).__name__}")
+        if load_wz or load_wp:
+            _positive_param("SimulatedMotor.load_wz", load_wz)
+            _positive_param("SimulatedMotor.load_wp", load_wp)
+        self.load_wz, self.load_wp = float(load_wz), float(load_wp)
+        self._lead_dt = None
+        self._lead_c = (1.0, 0.0, 0.0)
+        self._y_prev = self._z_prev = 0.0
+        self._z = 0.0
         self.params = params
         self.Lm = params.Lm
         self.Lls = params.Lls
@@ -294,15 +367,26 @@ class SimulatedMotor:
         return did, diq, dimr, w_mr
 
     # -- two-phase step -----------------------------------------------------------------
-    def compute_output(self, i_q_meas: float) -> float:
+    def _lead_coefficients(self, dt: float) -> tuple[float, float, float]:
+        """Tustin coefficients ``(b0, b1, a1)`` of ``(1 + s/w_z)/(1 + s/w_p)``:
+        ``z_k = b0 y_k + b1 y_{k-1} - a1 z_{k-1}``."""
+        if dt != self._lead_dt:
+            cz, cp = 2.0 / (dt * self.load_wz), 2.0 / (dt * self.load_wp)
+            self._lead_c = ((1.0 + cz) / (1.0 + cp), (1.0 - cz) / (1.0 + cp), (1.0 - cp) / (1.0 + cp))
+            self._lead_dt = dt
+        return self._lead_c
+
+    def compute_output(self, i_q_meas: float, dt: float | None = None) -> float:
         """Load-torque estimate for this period from the ``i_q`` mismatch.
 
-        .. math:: \\hat T_L = \\mathrm{PI}(i_q^{meas} - i_q^{sim})
+        .. math:: \\hat T_L = \\mathrm{PI}\\bigl(\\mathrm{lead}(i_q^{meas} - i_q^{sim})\\bigr)
 
         Parameters
         ----------
         i_q_meas : float
             Measured q current [A], transformed with the simulated angle ``theta_mr``.
+        dt : float, optional
+            Control period [s] (needed with the lead filter).
 
         Returns
         -------
@@ -311,7 +395,14 @@ class SimulatedMotor:
         """
         i_q_meas = _finite("SimulatedMotor.i_q_meas", i_q_meas)
         self._e_iq = i_q_meas - self.state.i_q
-        self.T_L_est = self.load_pi.compute_output(self._e_iq)
+        if self.load_wz:
+            if dt is None or not dt > 0.0:
+                raise InputError(f"SimulatedMotor.compute_output: the lead filter needs dt > 0, got {dt!r}")
+            b0, b1, a1 = self._lead_coefficients(dt)
+            self._z = b0 * self._e_iq + b1 * self._y_prev - a1 * self._z_prev
+        else:
+            self._z = self._e_iq
+        self.T_L_est = self.load_pi.compute_output(self._z)
         return self.T_L_est
 
     def update(self, dt: float, u_d: float, u_q: float) -> None:
@@ -333,7 +424,8 @@ class SimulatedMotor:
             raise InputError(f"SimulatedMotor.dt: must be finite and > 0 s, got {dt!r}")
         u_d = _finite("SimulatedMotor.u_d", u_d)
         u_q = _finite("SimulatedMotor.u_q", u_q)
-        self.load_pi.update(dt, self._e_iq, self.T_L_est)
+        self.load_pi.update(dt, self._z, self.T_L_est)
+        self._y_prev, self._z_prev = self._e_iq, self._z
         h = dt / self.n_sub
         for _ in range(self.n_sub):
             self._substep(h, u_d, u_q, self.T_L_est)
@@ -391,6 +483,7 @@ class SimulatedMotor:
         self.load_pi.reset(float(T_L_est))
         self.T_L_est = float(T_L_est)
         self._e_iq = 0.0
+        self._y_prev = self._z_prev = self._z = 0.0
 
 
 # --------------------------------------------------------------------------- controller
@@ -415,7 +508,10 @@ class IRFOCConfig:
         Current (torque) PIs ``i_dq* - i_dq_meas -> u_dq`` correction [V/A], [V/(A s)];
         both 0 gives the pure RFOC feed-forward (target voltages from (1) only).
     load_Kp, load_Ki : float
-        Load-torque adaptation of the simulated motor [N m/A], [N m/(A s)].
+        Load-torque adaptation of the simulated motor [N m/A], [N m/(A s)] (the PI after
+        the lead filter).
+    load_wz, load_wp : float
+        Lead filter of the adaptation [rad/s] (0: none), see :class:`SimulatedMotor`.
     i_d_max : float
         Upper limit of ``i_d*`` [A] (lower limit 0).
     i_max : float
@@ -423,11 +519,21 @@ class IRFOCConfig:
     i_q_max : float
         Default ``i_q`` limit [A] when the protection gives none.
     V_dc : float
-        Default DC-link voltage [V]; the voltage vector is limited to ``V_dc/sqrt(3)``.
+        Default DC-link voltage [V].
+    overmodulation : bool
+        True (default): the voltage is limited to the inverter's hexagon (line-to-line
+        voltages within ``+-V_dc``, :func:`limit_voltage_hexagon`); False: to the linear-range
+        circle ``V_dc/sqrt(3)`` (:func:`limit_voltage`). Both with d-axis priority.
     T_L_max : float
         Limit of the load-torque estimate [N m].
     omega_stribeck, static_friction, n_sub
         Passed to :class:`SimulatedMotor`.
+    load_feedforward : bool
+        Add the load-torque estimate to the speed PI's output,
+        ``i_q* = PI_speed + T_L_est/(Kt |i_mr|)`` (disturbance feed-forward; the PI integrates
+        only the rest): True (default), so a change of the estimated load changes ``i_q*`` at
+        once (seed 000 §VI.D: "when the torque is released, the quadrature component is also
+        suddenly changed by the control"). False: the plain speed PI.
     anti_windup : bool
         ``False`` disables the back-calculation in the flux, speed and current PIs (tests).
     angle_compensation : bool
@@ -448,33 +554,47 @@ class IRFOCConfig:
     i_d_max: float
     i_max: float
     i_q_max: float
-    V_dc: float = 540.0
+    V_dc: float = 556.0
+    overmodulation: bool = True
     T_L_max: float = 30.0
     omega_stribeck: float = 0.0
     static_friction: bool = True
     n_sub: int = 1
+    load_wz: float = 0.0
+    load_wp: float = 0.0
+    load_feedforward: bool = True
     anti_windup: bool = True
     angle_compensation: bool = True
 
     @classmethod
     def for_machine(cls, params: InductionMachineParams, imr_rated: float, omega_base: float,
-                    i_max: float, V_dc: float = 540.0, speed_bw: float = 40.0,
+                    i_max: float, V_dc: float = 556.0, speed_bw: float = 40.0,
                     flux_bw: float = 30.0, current_bw: float = 1000.0, load_bw: float = 20.0,
-                    load_kp: float = 0.1,
+                    load_kp: float = 0.1, load_design: str = "lead", load_crossover: float = 250.0,
+                    load_lead: float = 10.0, load_integral_ratio: float = 10.0,
+                    load_design_speed: float | None = None,
                     **overrides) -> "IRFOCConfig":
         """Gains by pole placement on the nominal model.
 
         * current PIs (IMC on ``sigma Ls p + Rs``): ``Kp = sigma Ls w_c``, ``Ki = Rs w_c``;
         * flux PI (on ``1/(Tr p + 1)``, (1c)): ``Kp = Tr w_f``, ``Ki = w_f``;
         * speed PI (on ``Kt |imr| / (J p)``, (1e)): ``Kp = J w_s / (Kt imr)``, ``Ki = Kp w_s/4``;
-        * load-torque PI: the loop from ``T_L_est`` to ``i_q_sim`` has the static gain
-          ``1/(Kt imr)`` (``Kt imr`` is the torque per ampere of ``i_q``); ``Kp = k_L Kt imr``,
-          ``Ki = Kt imr w_L``. This loop sees the voltage-fed machine's electromechanical
-          mode (the difference between the real and the simulated motor fed with the same
-          voltage), so it must stay slow: on the AEG 1 kW set at 1000 r/min the defaults
-          ``k_L = 0.1``, ``w_L = 20 rad/s`` settle a half-rated load step to 5 % in ~0.22 s;
-          ``w_L = 30`` is poorly damped, ``k_L = 0.2, w_L = 40`` and ``k_L = 0.5, w_L = 60``
-          do not settle (tests/unit/test_irfoc.py, docs/irfoc.md).
+        * load-torque adaptation (``load_design``). Its loop ``L = C(s) G(s)`` is the
+          real-minus-simulated motor fed with the same voltage, the linearised voltage-fed
+          machine (:mod:`drive_control.irfoc_design`): static gain ``~1/(Kt imr)``, a lightly
+          damped electromechanical mode near 95-100 rad/s (damping 0.1), then -40 dB/decade.
+
+          - ``"lead"`` (default): ``C = K (1 + s/w_z)/(1 + s/w_p) (1 + w_i/s)``, crossover
+            ``w_c = load_crossover`` (250 rad/s, 2.5x above the mode) with the lead
+            centred on it (``w_z = w_c/sqrt(a)``, ``w_p = w_c sqrt(a)``, ``a = load_lead``
+            = 10: +55 deg, which the -130 deg of ``G`` there needs), ``w_i = w_c /
+            load_integral_ratio``, and ``K`` such that ``|C G|(j w_c) = 1`` at
+            ``load_design_speed`` (default 0.7 ``omega_base``), no load. On the AEG set:
+            peak speed mismatch 3.3-4.2 r/min per N m of a sudden load step (PI: 13-15),
+            closed-loop damping >= 0.16 from 100 to 1420 r/min, no load to rated
+            (``tests/unit/test_irfoc_design.py``, ``docs/irfoc.md``).
+          - ``"pi"``: ``Kp = k_L Kt imr``, ``Ki = Kt imr w_L`` (``load_kp``, ``load_bw``);
+            any PI crossing above the mode undamps it, so it stays slow: 13-15 r/min per N m.
 
         Parameters
         ----------
@@ -491,7 +611,13 @@ class IRFOCConfig:
         speed_bw, flux_bw, current_bw, load_bw : float
             Design bandwidths [rad/s].
         load_kp : float
-            Proportional factor ``k_L`` of the load-torque PI [-].
+            Proportional factor ``k_L`` of the load-torque PI [-] (``load_design="pi"``).
+        load_design : str
+            ``"lead"`` or ``"pi"`` (see above).
+        load_crossover, load_lead, load_integral_ratio : float
+            Lead design: crossover [rad/s], lead ratio ``w_p/w_z`` [-], ``w_c/w_i`` [-].
+        load_design_speed : float, optional
+            Operating speed of the lead design [rad/s] (default ``0.7 omega_base``).
         **overrides
             Any other :class:`IRFOCConfig` field.
         """
@@ -508,8 +634,32 @@ class IRFOCConfig:
             load_Kp=load_kp * kT, load_Ki=kT * load_bw,
             i_d_max=min(1.5 * imr_rated, i_max), i_max=i_max,
             i_q_max=math.sqrt(max(i_max ** 2 - imr_rated ** 2, 0.0)), V_dc=V_dc)
+        if load_design == "lead":
+            values.update(_lead_design(params, imr_rated, load_crossover, load_lead, load_integral_ratio,
+                                       0.7 * omega_base if load_design_speed is None else load_design_speed))
+        elif load_design != "pi":
+            raise ParameterError(f"IRFOCConfig.load_design: must be 'lead' or 'pi', got {load_design!r}")
         values.update(overrides)
         return cls(**values)
+
+
+def _lead_design(params: InductionMachineParams, imr: float, w_c: float, a: float, r_i: float,
+                 omega_m: float) -> dict:
+    """Lead + PI load-torque adaptation with ``|C G|(j w_c) = 1`` (see ``for_machine``)."""
+    import numpy as np
+
+    from .irfoc_design import mismatch_dynamics
+
+    for name, v in (("load_crossover", w_c), ("load_lead", a), ("load_integral_ratio", r_i),
+                    ("load_design_speed", omega_m)):
+        _positive_param(f"IRFOCConfig.{name}", v)
+    A, B, C = mismatch_dynamics(params, omega_m, 0.0, imr)
+    G = abs(C @ np.linalg.solve(1j * w_c * np.eye(5) - A, B))
+    w_z, w_p, w_i = w_c / math.sqrt(a), w_c * math.sqrt(a), w_c / r_i
+    lead = abs((1 + 1j * w_c / w_z) / (1 + 1j * w_c / w_p))
+    pi = abs(1 + w_i / (1j * w_c))
+    K = 1.0 / (G * lead * pi)
+    return {"load_Kp": K, "load_Ki": K * w_i, "load_wz": w_z, "load_wp": w_p}
 
 
 @dataclass(frozen=True, slots=True)
@@ -568,10 +718,11 @@ class IRFOCController:
     Per period ``k`` (time ``t_k``), :meth:`compute_output`:
 
     1. ``i_dq_meas = park(clarke(i_abc), theta_mr)`` with the simulated angle;
-    2. ``T_L_est = PI_L(i_q_meas - i_q_sim)`` (simulated motor);
+    2. ``T_L_est = PI_L(lead(i_q_meas - i_q_sim))`` (simulated motor; lead optional);
     3. ``|i_mr|* = flux_reference(omega_est)``; ``i_d* = PI_flux(|i_mr|* - |i_mr|)`` in
        ``[0, i_d_max]``;
-    4. ``i_q* = PI_speed(omega* - omega_est)`` in ``+-min(i_q_limit, sqrt(i_max^2 - i_d*^2))``;
+    4. ``i_q* = PI_speed(omega* - omega_est) + T_L_est/(Kt |i_mr|)`` (load feed-forward,
+       optional) in ``+-min(i_q_limit, sqrt(i_max^2 - i_d*^2))``;
     5. target voltages from (1a)-(1b) in steady state (``p i_d = p i_q = 0``), with
        ``p|i_mr| = (i_d* - |i_mr|)/Tr`` from (1c):
 
@@ -581,7 +732,8 @@ class IRFOCController:
            u_q^{ff} &= R_s i_q^* + \\omega_{mr}\\sigma L_s i_d^* + (1-\\sigma)L_s\\,\\omega_{mr}|i_{mr}|
 
        plus the current PIs ``PI_d(i_d* - i_d_meas)``, ``PI_q(i_q* - i_q_meas)``;
-    6. ``|u| <= V_dc/sqrt(3)`` (d priority), rotated to alpha-beta with the simulated angle.
+    6. the voltage limited to the inverter's hexagon (overmodulation; or the linear circle
+       ``|u| <= V_dc/sqrt(3)``), d priority, rotated to alpha-beta with the simulated angle.
 
     :meth:`update` then advances every PI with what was realised (back-calculation
     anti-windup: the speed PI tracks the limited ``i_q*``, the current PIs the limited
@@ -596,7 +748,8 @@ class IRFOCController:
             _positive_param(f"IRFOCConfig.{name}", getattr(c, name))
         aw = c.anti_windup
         self.motor = SimulatedMotor(params, c.load_Kp, c.load_Ki, c.T_L_max, c.omega_stribeck,
-                                    c.static_friction, n_sub=c.n_sub)
+                                    c.static_friction, n_sub=c.n_sub, load_wz=c.load_wz,
+                                    load_wp=c.load_wp)
         self.flux_pi = PI(c.flux_Kp, c.flux_Ki, 0.0, c.i_d_max, anti_windup=aw, name="flux_PI")
         self.speed_pi = PI(c.speed_Kp, c.speed_Ki, -c.i_q_max, c.i_q_max, anti_windup=aw, name="speed_PI")
         self.id_pi = PI(c.current_Kp, c.current_Ki, anti_windup=aw, name="i_d_PI")
@@ -669,7 +822,7 @@ class IRFOCController:
         i_al, i_be = clarke(i_a, i_b, i_c)
         i_d_m, i_q_m = park(i_al, i_be, theta)
 
-        T_L = m.compute_output(i_q_m)                                   # load-torque adaptation
+        T_L = m.compute_output(i_q_m, dt)                               # load-torque adaptation
         w_est = s.omega_m
         imr_ref = flux_reference(w_est, c.imr_rated, c.omega_base)     # field weakening
         e_flux = imr_ref - s.imr
@@ -680,7 +833,10 @@ class IRFOCController:
                                                                           i_s_limit), 0.0))
         iq_cap = min(i_q_lim, math.sqrt(max(i_vec ** 2 - i_d_ref ** 2, 0.0)))
         e_speed = omega_ref - w_est
-        i_q_ref = self.speed_pi.compute_output(e_speed, -iq_cap, iq_cap)  # speed PI -> i_q*
+        # optional load feed-forward: the torque the estimated load needs, from (1e)
+        i_q_ff = T_L / (m.Kt * max(s.imr, c.imr_rated * 0.2)) if c.load_feedforward else 0.0
+        i_q_ff = min(max(i_q_ff, -iq_cap), iq_cap)
+        i_q_ref = i_q_ff + self.speed_pi.compute_output(e_speed, -iq_cap - i_q_ff, iq_cap - i_q_ff)
 
         # target voltages from (1a)-(1b) in steady state (RFOC decoupling / feed-forward)
         w_mr = m.omega_mr()
@@ -691,12 +847,16 @@ class IRFOCController:
         e_q = i_q_ref - i_q_m
         u_d = u_d_ff + self.id_pi.compute_output(e_d)
         u_q = u_q_ff + self.iq_pi.compute_output(e_q)
-        u_d, u_q, limited = limit_voltage(u_d, u_q, V_dc / _SQRT3)
-
         theta_out = theta + 0.5 * w_mr * dt if c.angle_compensation else theta
+        if c.overmodulation:
+            u_d, u_q, limited = limit_voltage_hexagon(u_d, u_q, theta_out, V_dc)
+        else:
+            u_d, u_q, limited = limit_voltage(u_d, u_q, V_dc / _SQRT3)
+
         u_al, u_be = inverse_park(u_d, u_q, theta_out)
         v_a, v_b, v_c = inverse_clarke(u_al, u_be)
         self._pending = dict(e_flux=e_flux, i_d_ref=i_d_ref, e_speed=e_speed, i_q_ref=i_q_ref,
+                             i_q_ff=i_q_ff,
                              e_d=e_d, e_q=e_q, u_d_ff=u_d_ff, u_q_ff=u_q_ff, theta_out=theta_out,
                              u_d=u_d, u_q=u_q, dt=dt)
         out = IRFOCOutput(
@@ -733,7 +893,7 @@ class IRFOCController:
             u_be = _finite("IRFOCController.u_beta", u_beta)
             u_d, u_q = park(u_al, u_be, p["theta_out"])
         self.flux_pi.update(dt, p["e_flux"], p["i_d_ref"])
-        self.speed_pi.update(dt, p["e_speed"], p["i_q_ref"])
+        self.speed_pi.update(dt, p["e_speed"], p["i_q_ref"] - p["i_q_ff"])
         self.id_pi.update(dt, p["e_d"], u_d - p["u_d_ff"])
         self.iq_pi.update(dt, p["e_q"], u_q - p["u_q_ff"])
         self.motor.update(dt, u_d, u_q)

@@ -28,7 +28,13 @@ Outputs stamped ``t_k``:
   no zero sequence, so ``x + y + z = 0``);
 * ``current_reference``: ``x`` = ``i_d*`` [A], ``y`` = ``i_q*`` [A], ``z`` = the estimated
   mechanical speed ``omega_est`` [rad/s] of the simulated motor (the project's use of the
-  spare field; the contract fixes only the meaning of ``voltage_command``).
+  spare field; the contract fixes only the meaning of ``voltage_command``);
+* ``load_torque_estimate``: ``torque_z`` = the simulated motor's ``T_L_est`` [N m],
+  ``force_z`` = ``omega_est`` [rad/s];
+* ``rfoc_currents``: ``x`` = measured ``i_q``, ``y`` = simulated ``i_q``, ``z`` = measured
+  ``i_d`` [A] in the simulated rotor-flux frame (the paper's Fig. 13); NaN while disabled;
+* ``im_parameter_estimate``: ``x``, ``y`` = the estimator's stator and rotor temperatures
+  [degC], ``z`` = the ``Rr`` [ohm] given to the simulated motor.
 
 A non-finite current or reference is a fault (:attr:`IRFOCStage.faults`): the controller is
 reset and the command is NaN, which the plant refuses (gates blocked) and the supervisor
@@ -91,7 +97,8 @@ class IRFOCStage(Stage):
     )
     INPUTS = (InputSpec("phase_currents"), InputSpec("shaft"), InputSpec("speed_reference"),
               InputSpec("protection_limits", lag=1))
-    OUTPUTS = ("voltage_command", "current_reference")
+    OUTPUTS = ("voltage_command", "current_reference", "load_torque_estimate", "rfoc_currents",
+               "im_parameter_estimate")
 
     def __init__(self, config=None):
         super().__init__(config)
@@ -172,7 +179,8 @@ class IRFOCStage(Stage):
             self.enabled = False
             self._estimate()
             return {"voltage_command": {"x": 0.0, "y": 0.0, "z": 0.0},
-                    "current_reference": {"x": 0.0, "y": 0.0, "z": self.core.omega_est}}
+                    "current_reference": {"x": 0.0, "y": 0.0, "z": self.core.omega_est},
+                    **self._estimates(math.nan, math.nan, math.nan)}
         self.enabled = True
         t = t_ns * 1e-9
         try:
@@ -184,11 +192,23 @@ class IRFOCStage(Stage):
             self.reset()
             nan = math.nan
             return {"voltage_command": {"x": nan, "y": nan, "z": nan},
-                    "current_reference": {"x": nan, "y": nan, "z": nan}}
+                    "current_reference": {"x": nan, "y": nan, "z": nan},
+                    **self._estimates(nan, nan, nan)}
         self.last_output = out
         self._estimate()
         return {"voltage_command": {"x": out.v_a, "y": out.v_b, "z": out.v_c},
-                "current_reference": {"x": out.i_d_ref, "y": out.i_q_ref, "z": out.omega_est}}
+                "current_reference": {"x": out.i_d_ref, "y": out.i_q_ref, "z": out.omega_est},
+                **self._estimates(out.i_q_meas, out.i_q_sim, out.i_d_meas, out.T_L_est,
+                                  out.omega_est)}
+
+    def _estimates(self, i_q_meas, i_q_sim, i_d_meas, T_L_est=None, omega_est=None) -> dict:
+        """The estimator outputs of this period (seed 000 Figs. 2, 5 and 13)."""
+        e = self.estimate
+        T_L = self.core.motor.T_L_est if T_L_est is None else T_L_est
+        w = self.core.omega_est if omega_est is None else omega_est
+        return {"load_torque_estimate": {"torque_z": T_L, "force_z": w},
+                "rfoc_currents": {"x": i_q_meas, "y": i_q_sim, "z": i_d_meas},
+                "im_parameter_estimate": {"x": e.T_stator, "y": e.T_rotor, "z": e.Rr}}
 
     def describe(self):
         d = super().describe()

@@ -34,6 +34,28 @@ modest (120 rad/s: a 1.9 N m load step at standstill dips the speed by about 7 r
 0 -> 100 rad/s step overshoots by 2.5 % and is within 1 % after about 0.2 s; the
 quantisation puts about 0.05 N m rms of torque noise on the shaft).
 
+**Options (seed 003, the proposed controller; :mod:`drive_control.pmsm_torque_control`)**:
+
+* ``torque_control`` = :class:`~drive_control.pmsm_torque_control.FeedbackLinearisingTorqueControl`:
+  the speed PI's output becomes the torque reference ``t_ref = k_t i_q*`` (the same PI as the
+  classical cascade: "parameters of PI speed controller are the same in both cases") and the
+  q-axis voltage is the feedback-linearising law (17)-(18) on the estimated flux coefficients
+  (``flux``, ``R_hat`` of :meth:`PMSMFOCController.compute_output`) instead of the q-current
+  PI; the reported ``i_q_ref`` is the current that gives ``t_ref`` with the estimated flux,
+  ``t_ref / (c Psi^_q(theta_e))``. The d axis keeps its PI (``i_d = 0``). The current limit
+  acts on the torque reference (``|t_ref| <= k_t i_lim``); the current the law drives differs
+  from ``t_ref / k_t`` by the flux ratio ``psi_pm / Psi^_q(theta_e)`` (a few percent here).
+* ``cogging`` = :class:`~drive_control.pmsm_torque_control.CoggingCompensator`: the
+  compensation ``Delta t_c = -g t^_c(theta_m)`` (20) is added to the torque reference (before
+  the classical ``i_q* = t_ref / k_t`` or the law (17)); its estimate adapts with the speed
+  error ``omega_m - omega*`` (23) in :meth:`PMSMFOCController.update`.
+
+**Torque control** (``torque_ref`` of :meth:`PMSMFOCController.compute_output`): no speed
+loop; the torque reference is turned into ``i_q* = t* / k_t`` with the nominal ``k_t`` or an
+identified one (``k_t``: seed 001's torque-sensorless torque control, Fig. 9-6, where the
+identified EMF constant corrects the current reference as the magnets heat), limited to
+``+-i_lim``.
+
 Conventions (``docs/architecture.md``): two-phase ``compute_output``/``update`` with the
 realised output, plain floats, :class:`~drive_core.errors.InputError` naming a non-finite
 input.
@@ -46,9 +68,11 @@ from dataclasses import dataclass, fields, replace
 
 from drive_core.errors import InputError, ParameterError
 from drive_core.machines import PMSMParams
+from drive_core.pmsm_params import EMFCoefficients
 
 from .irfoc import clarke, inverse_clarke, inverse_park, limit_voltage, park
 from .pi import PI
+from .pmsm_torque_control import CoggingCompensator, FeedbackLinearisingTorqueControl
 
 __all__ = ["PMSMFOCConfig", "PMSMFOCController", "PMSMFOCOutput"]
 
@@ -147,6 +171,8 @@ class PMSMFOCOutput:
     theta_e: float
     omega_m: float
     voltage_limited: bool
+    t_hat: float = math.nan       # estimated torque c Psi^_q i_q (feedback-linearising law) [N m]
+    cogging_compensation: float = 0.0   # Delta t_c added to the torque reference [N m]
 
 
 class PMSMFOCController:
@@ -157,15 +183,29 @@ class PMSMFOCController:
     params : PMSMParams
         Nominal machine model (``R``, ``Ld``, ``Lq``, ``psi_pm``, ``p``).
     config : PMSMFOCConfig
+    torque_control : FeedbackLinearisingTorqueControl, optional
+        The proposed q-axis law (17)-(18) instead of the q-current PI (module docstring).
+    cogging : CoggingCompensator, optional
+        Adaptive cogging compensation (20)-(23) added to the torque reference.
     """
 
-    def __init__(self, params: PMSMParams, config: PMSMFOCConfig):
+    def __init__(self, params: PMSMParams, config: PMSMFOCConfig,
+                 torque_control: FeedbackLinearisingTorqueControl | None = None,
+                 cogging: CoggingCompensator | None = None):
         if not isinstance(params, PMSMParams):
             raise ParameterError(f"pmsm_foc: expected PMSMParams, got {type(params).__name__}")
         if not isinstance(config, PMSMFOCConfig):
             raise ParameterError(f"pmsm_foc: expected PMSMFOCConfig, got {type(config).__name__}")
+        if torque_control is not None and not isinstance(torque_control, FeedbackLinearisingTorqueControl):
+            raise ParameterError(f"pmsm_foc: torque_control must be FeedbackLinearisingTorqueControl, "
+                                 f"got {type(torque_control).__name__}")
+        if cogging is not None and not isinstance(cogging, CoggingCompensator):
+            raise ParameterError(f"pmsm_foc: cogging must be CoggingCompensator, got {type(cogging).__name__}")
         self.params = params
         self.config = config
+        self.torque_control = torque_control
+        self.cogging = cogging
+        self.nominal_flux = EMFCoefficients(0.0, 0.0, params.psi_pm, 0.0, 0.0)
         self.kt = 1.5 * params.p * params.psi_pm
         self.u_max = config.V_dc / _SQRT3
         c = config
@@ -180,11 +220,15 @@ class PMSMFOCController:
         self.speed_pi.reset()
         self.d_pi.reset()
         self.q_pi.reset()
+        if self.torque_control is not None:
+            self.torque_control.reset()
         self._pending = None
 
     def compute_output(self, omega_ref: float, i_a: float, i_b: float, i_c: float,
                        theta_m: float, omega_m: float, dt: float,
-                       i_q_limit: float | None = None) -> PMSMFOCOutput:
+                       i_q_limit: float | None = None, flux: EMFCoefficients | None = None,
+                       R_hat: float | None = None, torque_ref: float | None = None,
+                       k_t: float | None = None) -> PMSMFOCOutput:
         """The voltage references for the period from the samples at ``t_k``.
 
         Parameters
@@ -199,6 +243,17 @@ class PMSMFOCController:
             Control period [s] (angle advance).
         i_q_limit : float, optional
             The protection's current limit [A] (``|i_q*| <= min(i_max, i_q_limit)``).
+        flux : EMFCoefficients, optional
+            Estimated EMF-flux coefficients for the law (17) (default: the nominal
+            ``psi_pm``, no harmonics).
+        R_hat : float, optional
+            Model resistance for (17) [ohm] (default: the nominal ``R``).
+        torque_ref : float, optional
+            Torque reference [N m]: torque control, the speed PI is bypassed (``omega_ref``
+            unused).
+        k_t : float, optional
+            Torque constant for ``i_q* = torque_ref / k_t`` [N m/A] (default the nominal
+            ``3/2 p psi_pm``); torque control only.
 
         Raises
         ------
@@ -219,22 +274,42 @@ class PMSMFOCController:
         w_e = P.p * w
         i_d, i_q = park(*clarke(ia, ib, ic), th_e)
         e_w = w_ref - w
-        i_q_ref = self.speed_pi.compute_output(e_w, -i_lim, i_lim)
-        i_d_ref = 0.0
-        e_d, e_q = i_d_ref - i_d, i_q_ref - i_q
-        if c.decoupling:
-            ff_d = -w_e * P.Lq * i_q
-            ff_q = w_e * P.Ld * i_d + w_e * P.psi_pm
+        d_tc = 0.0
+        if torque_ref is None:
+            i_q_pi = self.speed_pi.compute_output(e_w, -i_lim, i_lim)
+            i_q_t = i_q_pi               # torque reference in current units, t_ref = k_t i_q_t
+            if self.cogging is not None:
+                d_tc = self.cogging.compensation(th_m, w)
+                i_q_t = min(max(i_q_pi + d_tc / self.kt, -i_lim), i_lim)
+            T_ref = self.kt * i_q_t
         else:
-            ff_d = ff_q = 0.0
+            kt = self.kt if k_t is None else _finite("pmsm_foc: k_t", k_t)
+            if not kt > 0.0:
+                raise InputError(f"pmsm_foc: k_t must be > 0 N m/A, got {k_t!r}")
+            i_q_pi = None
+            i_q_t = min(max(_finite("pmsm_foc: torque_ref", torque_ref) / kt, -i_lim), i_lim)
+            T_ref = kt * i_q_t
+        i_d_ref = 0.0
+        e_d = i_d_ref - i_d
+        ff_d = -w_e * P.Lq * i_q if c.decoupling else 0.0
         u_d = self.d_pi.compute_output(e_d) + ff_d
-        u_q = self.q_pi.compute_output(e_q) + ff_q
+        t_hat = math.nan
+        if self.torque_control is None:
+            i_q_ref = i_q_t
+            e_q = i_q_ref - i_q
+            ff_q = w_e * P.Ld * i_d + w_e * P.psi_pm if c.decoupling else 0.0
+            u_q = self.q_pi.compute_output(e_q) + ff_q
+        else:
+            fl = self.torque_control.compute(T_ref, i_d, i_q, w_e, th_e,
+                                             self.nominal_flux if flux is None else flux,
+                                             P.R if R_hat is None else R_hat, dt)
+            e_q, ff_q, u_q, i_q_ref, t_hat = 0.0, 0.0, fl.u_q, fl.i_q_ref, fl.t_hat
         u_d, u_q, limited = limit_voltage(u_d, u_q, self.u_max)
         th_v = th_e + 0.5 * w_e * dt if c.angle_advance else th_e
         va, vb, vc = inverse_clarke(*inverse_park(u_d, u_q, th_v))
-        self._pending = (e_w, i_q_ref, e_d, e_q, u_d - ff_d, u_q - ff_q)
-        out = PMSMFOCOutput(va, vb, vc, u_d, u_q, i_d, i_q, i_d_ref, i_q_ref, self.kt * i_q_ref,
-                            th_e, w, limited)
+        self._pending = (e_w, i_q_pi, e_d, e_q, u_d - ff_d, u_q - ff_q, -e_w, th_m, w)
+        out = PMSMFOCOutput(va, vb, vc, u_d, u_q, i_d, i_q, i_d_ref, i_q_ref, T_ref,
+                            th_e, w, limited, t_hat, d_tc)
         self.last_output = out
         return out
 
@@ -242,8 +317,12 @@ class PMSMFOCController:
         """Advance the integrators with what was commanded (after :meth:`compute_output`)."""
         if self._pending is None:
             raise InputError("pmsm_foc.update: call compute_output first")
-        e_w, i_q_ref, e_d, e_q, ud_pi, uq_pi = self._pending
-        self.speed_pi.update(dt, e_w, i_q_ref)
+        e_w, i_q_pi, e_d, e_q, ud_pi, uq_pi, w_err, th_m, w = self._pending
+        if i_q_pi is not None:           # speed control (not torque control)
+            self.speed_pi.update(dt, e_w, i_q_pi)
         self.d_pi.update(dt, e_d, ud_pi)
-        self.q_pi.update(dt, e_q, uq_pi)
+        if self.torque_control is None:
+            self.q_pi.update(dt, e_q, uq_pi)
+        if self.cogging is not None and i_q_pi is not None:
+            self.cogging.update(dt, w_err, th_m, w)
         self._pending = None

@@ -12,11 +12,30 @@ Wraps :class:`drive_control.pmsm_foc.PMSMFOCController`. Inputs at step ``k``
   enable is 0 the command is zero and the PIs are reset (no wind-up). At ``k = 0`` the
   controller's own ``i_max`` applies.
 
+* with ``torque_control = feedback_linearising`` (seed 003 eqs. (17)-(18)):
+  ``flux_coefficients_q`` and ``flux_coefficients_d`` of the ``pmsm_flux_estimator`` node
+  stamped ``t_{k-1}`` (lag 1, like the protection limits: the estimator works beside the
+  controller, off the loop's critical path): ``Psi^_q0, Psi^_q6, Psi^_q12`` and
+  ``Psi^_d6, Psi^_d12, R^``. At ``k = 0`` the nominal ``psi_pm`` (no harmonics) and ``R``;
+  a lost estimate keeps the last one received.
+
+``torque_profile`` (a :mod:`drive_core.profiles` JSON profile of the time) switches to torque
+control: the speed loop is bypassed and ``i_q* = t*(t) / k_t`` with ``torque_constant`` =
+``nominal`` (``3/2 p psi_pm``) or ``identified`` (``3/2 p Psi^_q0`` from the estimator's
+``flux_coefficients_q`` of ``t_{k-1}``: seed 001's torque-sensorless torque control, Fig. 9-6).
+
+``cogging_compensation`` adds the adaptive compensation (20)-(23) to the torque reference
+(orders ``lcm(Ns, 2p)`` and twice that by default; gain designed for ``cogging_tau`` at
+``cogging_design_speed`` unless ``cogging_gamma`` is given; weighting
+``exp(-|omega_m| / cogging_omega_w)``); see :mod:`drive_control.pmsm_torque_control`.
+
 Outputs stamped ``t_k``:
 
 * ``voltage_command``: ``x, y, z`` = ``v_a*, v_b*, v_c*`` [V] (no zero sequence);
-* ``current_reference``: ``x`` = ``i_d*`` (0) [A], ``y`` = ``i_q*`` [A], ``z`` = the torque
-  reference ``3/2 p psi_pm i_q*`` [N m] (the project's use of the spare field).
+* ``current_reference``: ``x`` = ``i_d*`` (0) [A], ``y`` = ``i_q*`` [A] (feedback-linearising:
+  the current ``t_ref / (c Psi^_q(theta_e))`` the law drives), ``z`` = the torque reference
+  ``t_ref`` [N m] (speed PI ``3/2 p psi_pm i_q*`` plus the cogging compensation; the
+  project's use of the spare field).
 
 A non-finite current, angle, speed or reference (or a lost shaft message: the angle is
 needed) is a fault (:attr:`PMSMFOCStage.faults`): the PIs are reset and the command is NaN,
@@ -26,13 +45,19 @@ controller stages.
 
 from __future__ import annotations
 
+import json
 import math
 
 from drive_core.errors import InputError, ParameterError
 from drive_core.machines import load_machine_with_overrides, rated_current_amplitude
+from drive_core.pmsm_params import EMFCoefficients, cogging_base_order, torque_constant
+from drive_core.profiles import Profile
 from drive_core.stage import InputSpec, ParamSpec, Stage, json_mapping
 
 from .pmsm_foc import PMSMFOCConfig, PMSMFOCController
+from .pmsm_torque_control import CoggingCompensator, FeedbackLinearisingTorqueControl
+
+TORQUE_CONTROLS = ("classical", "feedback_linearising")
 
 
 class PMSMFOCStage(Stage):
@@ -46,9 +71,26 @@ class PMSMFOCStage(Stage):
                                "(current_bw, speed_bw [rad/s]) or PMSMFOCConfig fields"),
         ParamSpec("i_max", 0.0, "current limit of the speed loop [A peak] (0: 2 x rated)"),
         ParamSpec("use_protection", True, "take the current limit and enable from the supervisor"),
+        ParamSpec("torque_control", "classical", "q axis: 'classical' (current PI, i_q* = t_ref/k_t) or "
+                                                 "'feedback_linearising' (seed 003 eqs. (17)-(18) on the "
+                                                 "flux estimator's coefficients)"),
+        ParamSpec("k_pq", 2000.0, "feedback-linearising law (18): proportional gain [1/s]"),
+        ParamSpec("k_dq", 0.0, "feedback-linearising law (18): derivative gain [-]"),
+        ParamSpec("torque_profile", "", "torque control: JSON profile of the torque reference [N m] "
+                                        "(empty: speed control)"),
+        ParamSpec("torque_constant", "nominal", "torque control: 'nominal' (3/2 p psi_pm) or 'identified' "
+                                                "(3/2 p Psi^_q0 from the flux estimator)"),
+        ParamSpec("cogging_compensation", False, "adaptive feed-forward cogging compensation (20)-(23)"),
+        ParamSpec("cogging_orders", "", "JSON list of mechanical orders [per rev] (empty: lcm(Ns, 2p) x [1, 2])"),
+        ParamSpec("cogging_gamma", 0.0, "adaptation gain of (23) [N m/rad] (0: designed from cogging_tau)"),
+        ParamSpec("cogging_tau", 0.25, "averaged time constant of the first order's estimate [s]"),
+        ParamSpec("cogging_design_speed", 5.0, "speed the adaptation gain is designed for [rad/s]"),
+        ParamSpec("cogging_omega_w", 20.0, "speed scale of the weighting exp(-|omega_m|/omega_w) [rad/s] "
+                                           "(0: no weighting)"),
     )
     INPUTS = (InputSpec("phase_currents"), InputSpec("shaft"), InputSpec("speed_reference"),
-              InputSpec("protection_limits", lag=1))
+              InputSpec("protection_limits", lag=1), InputSpec("flux_coefficients_q", lag=1),
+              InputSpec("flux_coefficients_d", lag=1))
     OUTPUTS = ("voltage_command", "current_reference")
 
     def __init__(self, config=None):
@@ -71,17 +113,64 @@ class PMSMFOCStage(Stage):
                                                         i_max=i_max, **gains)
         except TypeError as exc:
             raise ParameterError(f"controller.gains: {exc}") from None
-        self.core = PMSMFOCController(self.spec.parameters, self.foc_config)
+        P = self.spec.parameters
+        if c["torque_control"] not in TORQUE_CONTROLS:
+            raise ParameterError(f"controller.torque_control: one of {', '.join(TORQUE_CONTROLS)}, "
+                                 f"got {c['torque_control']!r}")
+        self.fl = c["torque_control"] == "feedback_linearising"
+        self.torque_profile = Profile.parse(c["torque_profile"], "controller.torque_profile") \
+            if c["torque_profile"].strip() else None
+        if c["torque_constant"] not in ("nominal", "identified"):
+            raise ParameterError(f"controller.torque_constant: 'nominal' or 'identified', got {c['torque_constant']!r}")
+        self.kt_identified = c["torque_constant"] == "identified"
+        if self.kt_identified and self.torque_profile is None:
+            raise ParameterError("controller.torque_constant: 'identified' needs torque control (a torque_profile)")
+        if self.torque_profile is not None and c["cogging_compensation"]:
+            raise ParameterError("controller.cogging_compensation: adapts on the speed error, needs speed control "
+                                 "(no torque_profile)")
+        fl = FeedbackLinearisingTorqueControl(P.p, P.Lq, k_pq=c["k_pq"], k_dq=c["k_dq"]) if self.fl else None
+        cog = self._cogging(P) if c["cogging_compensation"] else None
+        self.core = PMSMFOCController(P, self.foc_config, torque_control=fl, cogging=cog)
+        self.flux = self.core.nominal_flux
+        self.R_hat = P.R
         self.enabled = True
         self.faults: list[str] = []
         self.last_output = None
 
+    def _cogging(self, P) -> CoggingCompensator:
+        c = self.config
+        if c["cogging_orders"].strip():
+            try:
+                orders = json.loads(c["cogging_orders"])
+            except json.JSONDecodeError as exc:
+                raise ParameterError(f"controller.cogging_orders: not valid JSON ({exc.msg})") from None
+            if not isinstance(orders, list):
+                raise ParameterError(f"controller.cogging_orders: a JSON list, got {c['cogging_orders']!r}")
+        else:
+            if P.Ns is None:
+                raise ParameterError("controller.cogging_orders: needed (the machine gives no Ns)")
+            n_c = cogging_base_order(P.Ns, P.p)
+            orders = [n_c, 2 * n_c]
+        w_w = c["cogging_omega_w"] if c["cogging_omega_w"] > 0 else math.inf
+        if c["cogging_gamma"] > 0:
+            return CoggingCompensator(orders, gamma=c["cogging_gamma"], omega_w=w_w)
+        kt, f = torque_constant(P), self.foc_config
+        return CoggingCompensator.design(P.J, kt * f.Kp_w, kt * f.Ki_w, c["cogging_design_speed"],
+                                         c["cogging_tau"], orders=orders, omega_w=w_w)
+
     def active_inputs(self):
-        if self.config["use_protection"]:
-            return tuple(self.INPUTS)
-        return tuple(i for i in self.INPUTS if i.key != "protection_limits")
+        drop = set()
+        if not self.config["use_protection"]:
+            drop.add("protection_limits")
+        if not (self.fl or self.kt_identified):
+            drop |= {"flux_coefficients_q", "flux_coefficients_d"}
+        return tuple(i for i in self.INPUTS if i.key not in drop)
 
     def step(self, k, t_ns, inputs):
+        q, d = inputs.get("flux_coefficients_q"), inputs.get("flux_coefficients_d")
+        if q is not None and d is not None:
+            self.flux = EMFCoefficients(d["x"], d["y"], q["x"], q["y"], q["z"])
+            self.R_hat = d["z"]
         limits = inputs.get("protection_limits")
         i_q_limit = None
         enabled = True
@@ -99,12 +188,16 @@ class PMSMFOCStage(Stage):
         ref = inputs.get("speed_reference")
         omega_ref = ref["velocity"] if ref is not None and ref["velocity"] is not None else 0.0
         t = t_ns * 1e-9
+        P_pairs = self.spec.parameters.p
         try:
             if shaft is None:
                 raise InputError("pmsm_foc: shaft message lost (angle and speed needed)")
             out = self.core.compute_output(omega_ref, cur["x"], cur["y"], cur["z"],
                                            shaft["position"], shaft["velocity"], self.dt,
-                                           i_q_limit=i_q_limit)
+                                           i_q_limit=i_q_limit, flux=self.flux, R_hat=self.R_hat,
+                                           torque_ref=None if self.torque_profile is None
+                                           else self.torque_profile.value(t),
+                                           k_t=1.5 * P_pairs * self.flux.Psi_q0 if self.kt_identified else None)
             self.core.update(self.dt)
         except InputError as exc:
             self.faults.append(f"t = {t:.6f} s: {exc}")
@@ -120,5 +213,9 @@ class PMSMFOCStage(Stage):
         d = super().describe()
         d["nominal_machine"] = self.spec.to_mapping()
         d["gains"] = {f: getattr(self.foc_config, f) for f in self.foc_config.__dataclass_fields__}
-        d["current_reference_z"] = "torque reference 3/2 p psi_pm i_q* [N m]"
+        d["current_reference_z"] = "torque reference t_ref [N m] (speed PI + cogging compensation)"
+        cog = self.core.cogging
+        if cog is not None:
+            d["cogging_compensator"] = {"orders": list(cog.orders), "gamma": cog.gamma,
+                                        "omega_w": cog.omega_w if math.isfinite(cog.omega_w) else None}
         return d

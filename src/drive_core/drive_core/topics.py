@@ -69,9 +69,27 @@ _TOPICS = [
     Topic("flux_coefficients_d", "estimators/flux_coefficients_d", "geometry_msgs/msg/Vector3Stamped",
           "PMSM flux estimator: x = Psi_d6, y = Psi_d12 [V s] (d-axis EMF-flux coefficients), "
           "z = stator resistance of its current model [ohm] (nominal or online estimate, eq. (26))"),
+    Topic("rfoc_currents", "control/rfoc_currents", "geometry_msgs/msg/Vector3Stamped",
+          "IRFOC (seed 000 Fig. 13): x = measured i_q, y = simulated-motor i_q, z = measured i_d [A], "
+          "in the simulated rotor-flux frame"),
+    Topic("im_parameter_estimate", "estimators/im_parameters", "geometry_msgs/msg/Vector3Stamped",
+          "IM global estimator (seed 000 Fig. 5): x = stator, y = rotor temperature [degC] of the "
+          "thermal model, z = rotor resistance Rr [ohm] given to the simulated motor"),
     Topic("torque_estimate", "estimators/torque", "geometry_msgs/msg/WrenchStamped",
           "PMSM estimated torque (seed 003 eq. (13)) [N m]: wrench.torque.z from the model "
           "currents, wrench.force.z from the measured currents"),
+    Topic("disturbance_estimate", "estimators/disturbance_torque", "geometry_msgs/msg/WrenchStamped",
+          "disturbance observer (seed 001 eq. (9.40)): wrench.torque.z = estimated disturbance "
+          "torque [N m] (opposing positive rotation), wrench.force.z = acceleration reference [rad/s^2]"),
+    Topic("rotor_flux_estimate", "estimators/rotor_flux", "geometry_msgs/msg/Vector3Stamped",
+          "IM Gopinath rotor-flux observer (seed 001 eqs. (9.10)-(9.15)): x, y = psi_r alpha, beta "
+          "[V s] (stationary frame), z = its magnitude [V s]"),
+    Topic("mras_estimate", "estimators/mras", "geometry_msgs/msg/Vector3Stamped",
+          "IM MRAS speed estimator (seed 001 eq. (9.26)): x = estimated mechanical speed [rad/s], "
+          "y = its rotor resistance [ohm], z = reference (voltage-model) flux magnitude [V s]"),
+    Topic("speed_estimate", "estimators/instantaneous_speed", "geometry_msgs/msg/Vector3Stamped",
+          "instantaneous speed observer (seed 001 eqs. (9.41)-(9.47)): x = observed speed [rad/s], "
+          "y = its disturbance estimate [N m], z = inertia in use / identified [kg m^2]"),
 ]
 
 TOPICS: dict[str, Topic] = {t.key: t for t in _TOPICS}

@@ -46,6 +46,14 @@ The model error ``e = i_k - i^(t_k)`` is formed at the sample and held over the 
 model and the adaptation are integrated over the period by RK4 substeps with ``theta_e``
 advancing as ``theta_e,k + omega_e s``. At the true parameters the model reproduces the plant's
 sampled current, so the fixed point is unbiased. The estimate returned belongs to ``t_k``.
+
+Sampled-data gradient (Fourier estimator): the adaptation (12) pairs the held error ``e_k``
+with the regressor at the *same* instant, ``psi(theta_e,k)``, held over the period too (the
+model's EMF term still turns with ``theta_e``). Pairing the held error with the turning
+regressor ``psi(theta_e,k + omega_e s)`` adds a half-period lag ``n omega_e dt/2`` to the
+error model's own phase ``-atan(n omega_e / a)`` (``a = R/L + k``); at 200 rad/s (n = 12,
+``omega_e`` = 800 rad/s, 10 kHz) that is -27 deg on top of -83 deg, past -90 deg, and the
+12th-harmonic coefficients diverged (docs/pmsm.md, experiment 6).
 """
 
 from __future__ import annotations
@@ -261,7 +269,7 @@ class FourierFluxEstimator(_CurrentModelBase):
         s12, c12 = 2.0 * s6 * c6, c6 * c6 - s6 * s6
         return (p[0] * s6 + p[1] * s12, p[2] + p[3] * c6 + p[4] * c12)
 
-    def _rhs(self, x, ud, uq, ed, eq, we, th):
+    def _rhs(self, x, ud, uq, ed, eq, we, rates, th):
         idh, iqh, p0, p1, p2, p3, p4 = x
         s6, c6 = math.sin(6.0 * th), math.cos(6.0 * th)
         s12, c12 = 2.0 * s6 * c6, c6 * c6 - s6 * s6
@@ -271,9 +279,17 @@ class FourierFluxEstimator(_CurrentModelBase):
         a = self.R * iL
         did = -a * idh + we * iqh - we * iL * Pd + ud * iL + self.k_d * ed
         diq = -a * iqh - we * idh - we * iL * Pq + uq * iL + self.k_q * eq
+        return (did, diq) + rates
+
+    def _rates(self, ed, eq, we, th_k):
+        """Adaptation (12) over the period: held error with the regressor at ``theta_e,k``
+        (module docstring, sampled-data gradient)."""
+        s6, c6 = math.sin(6.0 * th_k), math.cos(6.0 * th_k)
+        s12, c12 = 2.0 * s6 * c6, c6 * c6 - s6 * s6
+        iL = 1.0 / self.L
         gd = -self.gamma * we * iL * ed
         gq = -self.gamma * we * iL * eq
-        return (did, diq, gd * s6, gd * s12, gq, gq * c6, gq * c12)
+        return (gd * s6, gd * s12, gq, gq * c6, gq * c12)
 
     def step(self, dt: float, u_dq, i_dq, omega_e: float, theta_e: float) -> FluxEstimate:
         """As :meth:`TotalFluxEstimator.step`; the estimate carries the coefficients."""
@@ -285,7 +301,7 @@ class FourierFluxEstimator(_CurrentModelBase):
                            self.c * (Pd * i_d + Pq * i_q), self.coefficients, self.R)
         x = (self.i_d_hat, self.i_q_hat) + tuple(self.p_hat)
         x = _rk4(self._rhs, x, dt, _substeps(dt, we, self.R / self.L + max(self.k_d, self.k_q)),
-                 (ud, uq, ed, eq, we), th, we)
+                 (ud, uq, ed, eq, we, self._rates(ed, eq, we, th)), th, we)
         self.i_d_hat, self.i_q_hat = x[0], x[1]
         self.p_hat = tuple(x[2:])
         return out

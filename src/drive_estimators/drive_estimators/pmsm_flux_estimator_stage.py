@@ -13,6 +13,13 @@ Inputs at step ``k`` (docs/architecture.md, lockstep), all stamped ``t_k``:
   angle (1.5 rad/s per count at 4096 counts over 1 ms) that would otherwise alias into the
   6th/12th-harmonic estimates through the back-EMF term ``omega_e Psi``.
 
+With ``resistance_from_temperature`` the stage also takes ``temperature_stator`` (stamped
+``t_k``, the winding temperature the plant reports) and sets the current model's resistance
+to ``R (1 + alpha_cu (T_s - T_ref))`` (copper's coefficient and reference temperature of
+:data:`drive_core.pmsm_params.GRCAR_PMAC_EXTRAS`), so a heating winding does not bias
+``Psi^_q0`` by ``Delta R i_q / omega_e`` (seed 001's torque-constant identification under
+heating, Fig. 9-6; the alternative, (26), needs ``i_d != 0``).
+
 Because the applied voltage of a period arrives with the samples at its end, the stage runs
 the estimator one period behind: at step ``k`` it feeds the core the samples of ``t_{k-1}``
 (amplitude-invariant Clarke/Park at ``theta_e,k-1``) and the voltage over
@@ -40,6 +47,7 @@ import math
 
 from drive_core.errors import InputError, ParameterError
 from drive_core.machines import load_machine_with_overrides
+from drive_core.pmsm_params import grcar_pmac_extras
 from drive_core.stage import InputSpec, ParamSpec, Stage
 
 from .pmsm_flux_estimator import FluxAndResistanceEstimator, FourierFluxEstimator, ResistanceEstimator
@@ -70,8 +78,11 @@ class PMSMFluxEstimatorStage(Stage):
         ParamSpec("k_R", 0.5, "resistance adaptation gain [ohm/(A^2 s)]"),
         ParamSpec("speed_filter", 0.02, "time constant of the first-order low-pass on the measured "
                                         "speed the estimator uses [s] (0: unfiltered)"),
+        ParamSpec("resistance_from_temperature", False, "model R from the measured stator temperature "
+                                                        "(R (1 + alpha_cu (T_s - T_ref)))"),
     )
-    INPUTS = (InputSpec("phase_currents"), InputSpec("phase_voltages"), InputSpec("shaft"))
+    INPUTS = (InputSpec("phase_currents"), InputSpec("phase_voltages"), InputSpec("shaft"),
+              InputSpec("temperature_stator"))
     OUTPUTS = ("flux_coefficients_q", "flux_coefficients_d", "torque_estimate")
 
     def __init__(self, config=None):
@@ -98,12 +109,22 @@ class PMSMFluxEstimatorStage(Stage):
         self.core = (FluxAndResistanceEstimator(self.flux, self.resistance)
                      if self.resistance is not None else self.flux)
         self.p = P.p
+        if c["resistance_from_temperature"] and c["estimate_resistance"]:
+            raise ParameterError(f"{self.name}: resistance_from_temperature and estimate_resistance "
+                                 f"exclude each other")
+        th = grcar_pmac_extras().thermal
+        self._R_law = (P.R, th.alpha_cu, th.T_ref)
         if not c["speed_filter"] >= 0.0:
             raise ParameterError(f"{self.name}.speed_filter: must be >= 0 s, got {c['speed_filter']!r}")
         self._alpha = 1.0 - math.exp(-self.dt / c["speed_filter"]) if c["speed_filter"] > 0 else 1.0
         self._w_f = None             # filtered omega_m [rad/s]
         self._held = None            # (i_d, i_q, omega_e, theta_e) of t_{k-1}
         self.faults: list[str] = []
+
+    def active_inputs(self):
+        if self.config["resistance_from_temperature"]:
+            return tuple(self.INPUTS)
+        return tuple(i for i in self.INPUTS if i.key != "temperature_stator")
 
     def _outputs(self, i_d: float, i_q: float, theta_e: float) -> dict:
         est = self.flux
@@ -130,6 +151,13 @@ class PMSMFluxEstimatorStage(Stage):
                 self._w_f + self._alpha * (shaft["velocity"] - self._w_f)
             we = self.p * w_f
             i_d, i_q = abc_to_dq(cur["x"], cur["y"], cur["z"], th)
+            if self.config["resistance_from_temperature"]:
+                temp = inputs.get("temperature_stator")
+                T_s = None if temp is None else temp["temperature"]
+                if not (isinstance(T_s, (int, float)) and math.isfinite(T_s)):
+                    raise InputError(f"stator temperature missing or non-finite: {T_s!r}")
+                R0, a_cu, T_ref = self._R_law
+                self.flux.set_resistance(R0 * (1.0 + a_cu * (T_s - T_ref)))
             if held is not None:
                 hd, hq, hwe, hth = held
                 u_dq = abc_to_dq(volt["x"], volt["y"], volt["z"], 0.5 * (hth + th))

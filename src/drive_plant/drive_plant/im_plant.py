@@ -16,8 +16,11 @@ One call of :meth:`IMDrivePlant.step` is one control period ``t_k -> t_{k+1}`` (
 2. **Inverter** (:class:`ThreePhaseInverter`, average model over the period, two-level VSI
    on the DC link ``V_dc``). The zero-sequence part of ``(va*, vb*, vc*)`` is removed, since
    the star machine has an isolated neutral and the inverter's common mode is free. The
-   remaining space vector is limited in magnitude, at constant angle, to the linear range
-   ``|v_s| <= V_dc / sqrt(3)`` (the circle inscribed in the SVPWM hexagon). An optional
+   remaining space vector is limited, at constant angle, to what the two-level bridge can
+   realise as a period average: with overmodulation (the IM rig's default) the hexagon of
+   the six active vectors, every line-to-line voltage within ``+-V_dc`` (radius ``2/3 V_dc``
+   at the vertices, ``V_dc/sqrt(3)`` at the side centres); without it the linear range
+   ``|v_s| <= V_dc / sqrt(3)`` (the circle inscribed in the hexagon). An optional
    per-leg dead-time and device-drop error ``-sign(i_x) (t_d f_pwm V_dc + V_device)`` is
    added, using the sign of each phase current at ``t_k``. The sum is limited again.
 3. **Gate blocking** (``enable=False`` or a refused command) is modelled as *the stator
@@ -102,21 +105,28 @@ class ThreePhaseInverter:
     ----------
     params : ConverterParams
         ``V_dc`` [V], ``f_pwm`` [Hz], ``dead_time`` [s], ``V_device`` [V].
+    overmodulation : bool
+        False (default): the average vector is limited to the linear range, the circle
+        ``V_dc/sqrt(3)``. True: to the hexagon, every line-to-line voltage within ``+-V_dc``
+        (SVPWM with overmodulation; the period average is exact, a rotating vector beyond
+        the circle gets low-order harmonics).
 
     Attributes
     ----------
     V_dc : float
         DC-link voltage [V].
     v_max : float
-        Linear-range limit of the space-vector magnitude, ``V_dc / sqrt(3)`` [V].
+        Linear-range limit of the space-vector magnitude, ``V_dc / sqrt(3)`` [V] (the
+        smallest radius of the hexagon).
     dv_error : float
         Per-leg voltage error magnitude ``t_d f_pwm V_dc + V_device`` [V].
     """
 
-    def __init__(self, params: ConverterParams):
+    def __init__(self, params: ConverterParams, overmodulation: bool = False):
         if not isinstance(params, ConverterParams):
             raise ParameterError(f"inverter: expected ConverterParams, got {type(params).__name__}")
         self.params = params
+        self.overmodulation = bool(overmodulation)
         self.V_dc = params.V_dc
         self.v_max = params.V_dc / SQRT3
         self.dv_error = params.dead_time * params.f_pwm * params.V_dc + params.V_device
@@ -126,6 +136,14 @@ class ThreePhaseInverter:
                 f"must be below V_dc/sqrt(3) = {self.v_max:g} V")
 
     def _limit(self, va: float, vb: float) -> tuple[float, float]:
+        if self.overmodulation:
+            # largest line-to-line voltage |v_ab|, |v_bc|, |v_ca| of the vector (hexagon)
+            h = _S32 * vb
+            span = max(abs(1.5 * va - h), abs(SQRT3 * vb), abs(1.5 * va + h))
+            if span > self.V_dc:
+                k = self.V_dc / span
+                return va * k, vb * k
+            return va, vb
         m2 = va * va + vb * vb
         vm = self.v_max
         if m2 > vm * vm:
@@ -278,6 +296,10 @@ class IMDrivePlant:
         Thermal network (default: the rig machine's :class:`ThermalParams`).
     ladder, rotor_params : LadderParams, DeepBarRotorParams, optional
         Deep-bar ladder and bar shares (defaults: the stored fit).
+    overmodulation : bool
+        The inverter realises the whole hexagon (default True; see
+        :class:`ThreePhaseInverter`): on the rig's 556 V link the linear range
+        ``V_dc/sqrt(3)`` = 321 V is below the 326.6 V rated phase peak of the 400 V motor.
 
     Raises
     ------
@@ -289,7 +311,7 @@ class IMDrivePlant:
                  omega0: float = 0.0, thermal: bool = True, deep_bar: bool = True,
                  ambient: float = 20.0, thermal_period: float = 0.1,
                  thermal_params: ThermalParams | None = None, ladder: LadderParams | None = None,
-                 rotor_params: DeepBarRotorParams | None = None):
+                 rotor_params: DeepBarRotorParams | None = None, overmodulation: bool = True):
         if not isinstance(spec, MachineSpec):
             raise ParameterError(f"im_plant: spec must be a MachineSpec, got {type(spec).__name__}")
         if spec.machine != "induction" or not isinstance(spec.parameters, InductionMachineParams):
@@ -331,7 +353,7 @@ class IMDrivePlant:
         self.ambient = ambient
         self.rng = np.random.default_rng(self.seed)
         self.motor = InductionMotor(P, omega_m=omega0)
-        self.inverter = ThreePhaseInverter(spec.converter)
+        self.inverter = ThreePhaseInverter(spec.converter, overmodulation=overmodulation)
         self.load = LoadMachine(spec.load)
         self.thermal = ThermalNetwork(thermal_params, P.Rs, P.Rr)
         self.deep_bar = DeepBarRotor(P.Rr, P.Llr, ladder, rotor_params,

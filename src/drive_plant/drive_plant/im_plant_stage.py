@@ -10,8 +10,9 @@ temperatures. No transport here. This is the counterpart of
 
 from __future__ import annotations
 
+from drive_core.im_params import ThermalParams
 from drive_core.machines import load_machine_with_overrides
-from drive_core.stage import ParamSpec
+from drive_core.stage import ParamSpec, json_mapping
 
 from .im_plant import IMDrivePlant
 from .plant_stage import DrivePlantStage, plant_params, three_phase_outputs
@@ -26,6 +27,7 @@ class IMPlantStage(DrivePlantStage):
         ParamSpec("deep_bar", True, "rotor resistance and leakage follow the slip frequency"),
         ParamSpec("ambient", 20.0, "ambient and initial temperature [degC]"),
         ParamSpec("thermal_period", 0.1, "thermal network step [s] (losses averaged over it)"),
+        ParamSpec("thermal_params", "", "JSON mapping of ThermalParams overrides for the plant's network"),
     )
     OUTPUTS = ("clock", "phase_currents", "phase_voltages", "shaft",
                "temperature_stator", "temperature_rotor")
@@ -37,7 +39,10 @@ class IMPlantStage(DrivePlantStage):
         self.plant = IMDrivePlant(self.spec, self.dt, seed=c["seed"],
                                   substeps=c["substeps"] or None, omega0=c["omega0"],
                                   thermal=c["thermal"], deep_bar=c["deep_bar"],
-                                  ambient=c["ambient"], thermal_period=c["thermal_period"])
+                                  ambient=c["ambient"], thermal_period=c["thermal_period"],
+                                  thermal_params=ThermalParams.from_mapping(
+                                      json_mapping(c["thermal_params"], "plant.thermal_params"),
+                                      "plant.thermal_params"))
 
     def _outputs(self) -> dict:
         m = self.plant.measure()

@@ -13,10 +13,24 @@ Non-ideal effects: the thermal model is always on; ``harmonics`` and ``cogging``
 :data:`drive_core.pmsm_params.GRCAR_PMAC_EXTRAS` (the rig's values for the Grčar machine,
 docs/pmsm.md) on or off. They are applied to whichever PMSM ``machine`` names (cogging
 needs its ``Ns``).
+
+``torque_sensor`` puts an in-line torque transducer on the motor shaft (not in the paper's
+rig, which has none; the rig's check of the torque estimate): ``shaft.effort`` = the
+air-gap torque ``t_e + t_c`` [N m] sampled at ``t_{k+1}`` (ideal sensor, no noise); without it
+``effort`` is empty.
+
+``thermal_speedup`` divides both heat capacities of the thermal model (stator, magnets) by
+the given factor, so a heating run of ``N x`` the simulated time is compressed into it (the
+temperatures follow the same curve against ``speedup x t``; the electrical and mechanical
+dynamics are unchanged). Used for seed 001's hour-scale torque-constant drift (Fig. 9-6).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import math
+
+from drive_core.errors import ParameterError
 from drive_core.machines import load_machine_with_overrides
 from drive_core.pmsm_params import CoggingParams, FluxHarmonics, grcar_pmac_extras
 from drive_core.stage import ParamSpec
@@ -32,6 +46,9 @@ class PMSMPlantStage(DrivePlantStage):
     PARAMS = plant_params("grcar_pmac",
         ParamSpec("harmonics", True, "6th/12th flux-linkage harmonics (GRCAR_PMAC_EXTRAS)"),
         ParamSpec("cogging", True, "cogging torque (GRCAR_PMAC_EXTRAS)"),
+        ParamSpec("torque_sensor", False, "publish the air-gap torque t_e + t_c in shaft.effort [N m]"),
+        ParamSpec("thermal_speedup", 1.0, "divide the heat capacities C_s, C_r by this factor (>= 1): "
+                                          "accelerated heating"),
     )
     OUTPUTS = ("clock", "phase_currents", "phase_voltages", "shaft",
                "temperature_stator", "temperature_rotor")
@@ -45,6 +62,12 @@ class PMSMPlantStage(DrivePlantStage):
             extras = extras.replace(flux=FluxHarmonics())
         if not c["cogging"]:
             extras = extras.replace(cogging=CoggingParams())
+        k = c["thermal_speedup"]
+        if not (math.isfinite(k) and k >= 1.0):
+            raise ParameterError(f"plant.thermal_speedup: must be a finite number >= 1, got {k!r}")
+        if k != 1.0:
+            th = extras.thermal
+            extras = extras.replace(thermal=dataclasses.replace(th, C_s=th.C_s / k, C_r=th.C_r / k))
         self.extras = extras
         self.plant = PMSMDrivePlant(self.spec, self.dt, seed=c["seed"],
                                     substeps=c["substeps"] or None, omega0=c["omega0"],
@@ -52,7 +75,10 @@ class PMSMPlantStage(DrivePlantStage):
 
     def _outputs(self) -> dict:
         m = self.plant.measure()
-        return three_phase_outputs(m, m.T_magnet)
+        out = three_phase_outputs(m, m.T_magnet)
+        if self.config["torque_sensor"]:
+            out["shaft"]["effort"] = self.plant.motor.shaft_torque()
+        return out
 
     def describe(self):
         d = super().describe()

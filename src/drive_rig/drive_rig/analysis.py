@@ -272,3 +272,20 @@ def _pmsm_flux(scenario, rec, t, w, cfg, out):
         out["lines"].append(f"  estimated torque (13): mean {np.mean(te.torque_z[sel]):.4f} N m, "
                             f"ripple {np.ptp(te.torque_z[sel]):.4f} N m peak to peak")
 _ANALYSES["pmsm_flux"] = _pmsm_flux
+
+# the analyses of seed 003's pulsating-torque experiments (issue 4) register themselves
+from . import pmsm_analysis  # noqa: E402,F401
+
+
+# the induction-motor experiments of seed 000 (Figs. 11-13) live in their own module
+from . import im_analysis as _im_analysis  # noqa: E402
+
+_im_analysis.register(_ANALYSES)
+
+from . import motion_analysis as _motion_analysis  # noqa: E402  (seed 001 §9.4 experiments)
+
+_motion_analysis.register(_ANALYSES)
+
+from . import im_observer_analysis as _im_observer_analysis  # noqa: E402  (seed 001 §9.2.2, §9.3.2)
+
+_im_observer_analysis.register(_ANALYSES)

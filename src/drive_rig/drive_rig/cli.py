@@ -12,6 +12,9 @@ Subcommands::
     rig inspect BAG                   what a bag holds
     rig bench                         throughput, measured side by side
     rig machine NAME                  a machine's validated parameters
+    rig diagnose REC --json OUT       name the physics a model leaves out (drive_diagnosis)
+    rig diagnose-bench [--n N]        concealed-effect benchmark of rig diagnose
+    rig report seed002 [-o DIR]       seed 002's datasheet and claims checked against recordings
 
 Errors the user can fix (unknown parameter, missing bag, missing topic) print one line
 naming the problem and exit with status 2.
@@ -113,6 +116,18 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_report(args) -> int:
+    from .seed002_report import write_report
+
+    out = Path(args.out) if args.out else Path("seed002_report")
+    md, png, checks, rows = write_report(out)
+    bad = [c.name for c in checks if not c.consistent]
+    nsup = [r["claim"] for r in rows if r["verdict"] in ("not supported", "not reached")]
+    print(f"seed 002 report: {md}\n  figure: {png}\n  {len(bad)} of {len(checks)} datasheet checks "
+          f"inconsistent; {len(nsup)} of {len(rows)} claims not supported by the seed's own model")
+    return 0
+
+
 def cmd_machine(args) -> int:
     from drive_core.machines import dump_machine, load_machine
 
@@ -170,9 +185,18 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--quick", action="store_true", help="shorter runs")
     s.set_defaults(fn=cmd_bench)
 
+    s = sub.add_parser("report", help="consistency reports: seed002 (datasheet values and claims vs recordings)")
+    s.add_argument("name", choices=("seed002",))
+    s.add_argument("-o", "--out", help="directory for the Markdown, PNG and bags (default ./seed002_report)")
+    s.set_defaults(fn=cmd_report)
+
     s = sub.add_parser("machine", help="print a machine's validated parameters")
     s.add_argument("name")
     s.set_defaults(fn=cmd_machine)
+
+    # rig diagnose / rig diagnose-bench (issue 5): implemented in drive_diagnosis
+    from drive_diagnosis.cli import add_parsers as _add_diagnosis_parsers
+    _add_diagnosis_parsers(sub)
     return p
 
 

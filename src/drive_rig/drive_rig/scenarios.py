@@ -50,6 +50,10 @@ EXECUTABLES = {
         "drive_estimators.load_torque_observer_stage:LoadTorqueObserverStage",
     ("drive_protection", "supervisor"): "drive_protection.supervisor_stage:SupervisorStage",
     ("drive_rig", "scenario"): "drive_rig.scenario_stage:ScenarioStage",
+    ("drive_estimators", "im_observer"): "drive_estimators.im_observer_stage:IMObserverStage",
+    ("drive_control", "robust_motion_controller"): "drive_control.robust_motion_stage:RobustMotionStage",
+    ("drive_estimators", "instantaneous_speed_observer"):
+        "drive_estimators.instantaneous_speed_observer_stage:InstantaneousSpeedObserverStage",
 }
 
 # the DC rig's nodes by name
@@ -187,6 +191,35 @@ def _args() -> dict:
 # -- the experiments -------------------------------------------------------------------
 
 @scenario
+def im_observers(speed: float = 1000 * RPM, load: float = 3.0, Rr_factor: float = 1.0,
+                 design: str = "skew", W: float = 3.0, adapt_Rr: bool = False,
+                 duration: float = 1.5, dt: float = 2e-4, seed: int = 0,
+                 machine: str = "aeg_eam90sy4") -> Scenario:
+    """Seed 001's IM observers beside seed 000's sensorless IRFOC: Gopinath flux observer and MRAS speed.
+
+    The IM rig of ``im_speed_step`` (speed ramp 0.2 -> 0.5 s to ``speed``, ``load`` N m on
+    the dynamo) with an ``im_observer`` node: the minimum-order rotor-flux observer (9.10)-
+    (9.15) on the measured speed and the voltage-model-reference MRAS (9.26), which uses
+    no speed, both on the recorded currents and applied voltages. ``Rr_factor`` is their
+    rotor resistance over the machine file's (``1/1.3``: the plant's rotor 30 % above the
+    observers', the seed's epsilon = 0.3).
+    """
+    sc = _im_rig("im_observers", f"IM observers (seed 001): {design} W = {W:g}, Rr x {Rr_factor:g}, "
+                 f"{speed / RPM:g} r/min, {load:g} N m",
+                 duration=duration, dt=dt, seed=seed, machine=machine,
+                 speed_profile={"kind": "ramp", "t0": 0.2, "t1": 0.5, "v0": 0.0, "v1": speed},
+                 load_profile={"kind": "constant", "value": load},
+                 parameters=_args(), analysis={"im_observers": {"t_settled": 0.8, "speed": speed}})
+    nodes = dict(sc.nodes)
+    nodes["im_observer"] = NodeSpec("drive_estimators", "im_observer",
+                                    EXECUTABLES[("drive_estimators", "im_observer")],
+                                    config={"dt": dt, "machine": machine, "Rr_factor": Rr_factor,
+                                            "design": design, "W": W, "adapt_Rr": adapt_Rr})
+    return Scenario(name=sc.name, title=sc.title, duration=sc.duration, nodes=nodes,
+                    parameters=sc.parameters, analysis=sc.analysis)
+
+
+@scenario
 def speed_step(speed: float = 200.0, t_step: float = 0.02, load: float = 0.0,
                duration: float = 0.3, dt: float = 1e-4, seed: int = 0,
                machine: str = "festo_emms_as_70") -> Scenario:
@@ -221,6 +254,102 @@ def load_step(speed: float = 200.0, load: float = 1.5, t_load: float = 0.15,
                    speed_profile={"kind": "ramp", "t0": 0.0, "t1": 0.05, "v0": 0.0, "v1": speed},
                    load_profile={"kind": "step", "t0": t_load, "before": 0.0, "after": load},
                    parameters=_args(), analysis={"load_step": {"t0": t_load, "load": load, "speed": speed}})
+
+
+@scenario
+def dob_load_step(speed: float = 200.0, load: float = 1.5, t_load: float = 0.15,
+                  dob_feedback: bool = True, g: float = 2 * math.pi * 200.0, K_v: float = 2 * math.pi * 30.0,
+                  duration: float = 0.35, dt: float = 1e-4, seed: int = 0,
+                  machine: str = "festo_emms_as_70") -> Scenario:
+    """Seed 001 Figs. 9-19..9-21: load step under acceleration control with disturbance-observer feedback (-p dob_feedback=false: without).
+
+    The load_step experiment with the controller node replaced by
+    ``robust_motion_controller`` (P speed controller ``K_v`` -> acceleration reference ->
+    ``J_n/K_tn`` + estimated disturbance ``T_dis/K_tn``, DOB cut-off ``g``).
+    """
+    base = load_step(speed=speed, load=load, t_load=t_load, duration=duration, dt=dt, seed=seed,
+                     machine=machine)
+    nodes = dict(base.nodes)
+    ctrl = nodes["controller"].config
+    nodes["controller"] = NodeSpec(
+        "drive_control", "robust_motion_controller",
+        EXECUTABLES[("drive_control", "robust_motion_controller")],
+        config={"dt": dt, "machine": ctrl["machine"], "machine_overrides": ctrl["machine_overrides"],
+                "controller": "dob", "use_protection": ctrl["use_protection"],
+                "settings": json.dumps({"g": g, "K_v": K_v, "dob_feedback": dob_feedback})})
+    return Scenario(name="dob_load_step",
+                    title=f"Load step {load:g} N m at {speed:g} rad/s, acceleration control "
+                          f"{'with' if dob_feedback else 'without'} DOB feedback (g = {g:.0f} rad/s)",
+                    duration=duration, nodes=nodes, parameters=_args(),
+                    analysis={"load_step": {"t0": t_load, "load": load, "speed": speed},
+                              "dob": {"t0": t_load, "load": load}})
+
+
+@scenario
+def instantaneous_speed(speed: float = 150.0, load: float = 1.0, t_load: float = 0.25, K: int = 10,
+                        encoder_cpr: int = 1024, duration: float = 0.4, dt: float = 1e-4, seed: int = 0,
+                        machine: str = "festo_emms_as_70") -> Scenario:
+    """Seed 001 Fig. 9-22: instantaneous speed observer on a low-resolution encoder read every K periods, beside plain counting.
+
+    The load_step node set with the encoder at ``encoder_cpr`` counts/rev and the
+    ``instantaneous_speed_observer`` node added (T2 = dt, T1 = K dt). The analysis compares,
+    in the constant-speed windows before and after the load step, the observer's speed with
+    plain counting over one period and over T1 from the recorded encoder angle.
+    """
+    base = load_step(speed=speed, load=load, t_load=t_load, duration=duration, dt=dt, seed=seed,
+                     machine=machine)
+    nodes = dict(base.nodes)
+    sensors = {"sensors": {"encoder_cpr": encoder_cpr}}
+    for name in ("plant", "supervisor", "controller", "load_torque_observer"):
+        n = nodes[name]
+        ovr = json.loads(n.config.get("machine_overrides") or "{}")
+        ovr.setdefault("sensors", {}).update(sensors["sensors"])
+        nodes[name] = NodeSpec(n.package, n.executable, n.stage,
+                               config={**n.config, "machine_overrides": json.dumps(ovr)})
+    nodes["instantaneous_speed_observer"] = NodeSpec(
+        "drive_estimators", "instantaneous_speed_observer",
+        EXECUTABLES[("drive_estimators", "instantaneous_speed_observer")],
+        config={"dt": dt, "machine": machine, "machine_overrides": json.dumps(sensors), "K": K})
+    return Scenario(name="instantaneous_speed",
+                    title=f"Instantaneous speed observer, {encoder_cpr} counts/rev read every "
+                          f"{K * dt * 1e3:g} ms, observer every {dt * 1e6:g} us",
+                    duration=duration, nodes=nodes, parameters=_args(),
+                    analysis={"instantaneous_speed": {"K": K, "windows": [
+                        w for w in ([0.1, t_load], [t_load + 0.05, duration]) if w[1] - w[0] >= 0.01]}})
+
+
+@scenario
+def str_inertia(inertia_factor: float = 3.0, low: float = 100.0, high: float = 200.0, period: float = 0.2,
+                load: float = 0.3, K: int = 50, M: int = 50, identify: bool = True, duration: float = 1.0,
+                dt: float = 1e-4, seed: int = 0, machine: str = "festo_emms_as_70") -> Scenario:
+    """Seed 001 Figs. 9-23/9-24: self-tuning speed control identifies a plant inertia of inertia_factor x J_n (T2 = dt, T1 = K dt, window M).
+
+    The plant's inertia is ``inertia_factor`` times the nominal one the controller starts
+    from (a constant override: a switch *during* the run needs a plant feature, see
+    docs/motion_observers.md); the speed reference is a square wave between ``low`` and
+    ``high`` (the excitation the identifier needs), under a constant ``load``. With
+    ``identify`` false the controller keeps the nominal gains (the comparison).
+    """
+    J_n = load_machine_with_overrides(machine, "").parameters.J
+    base = _dc_rig("str_inertia", "", duration=duration, dt=dt, seed=seed, machine=machine,
+                   speed_profile={"kind": "pulses", "t0": 0.05, "period": period, "width": period / 2,
+                                  "low": low, "high": high},
+                   load_profile={"kind": "constant", "value": load},
+                   plant_overrides={"parameters": {"J": inertia_factor * J_n}})
+    nodes = dict(base.nodes)
+    ctrl = nodes["controller"].config
+    nodes["controller"] = NodeSpec(
+        "drive_control", "robust_motion_controller",
+        EXECUTABLES[("drive_control", "robust_motion_controller")],
+        config={"dt": dt, "machine": machine, "machine_overrides": ctrl["machine_overrides"],
+                "controller": "str", "use_protection": ctrl["use_protection"],
+                "settings": json.dumps({"K": K, "M": M, "identify": identify})})
+    return Scenario(name="str_inertia",
+                    title=f"Self-tuning speed control, plant inertia {inertia_factor:g} J_n "
+                          f"({'identified' if identify else 'fixed nominal gains'}), T1 = {K * dt * 1e3:g} ms, M = {M}",
+                    duration=duration, nodes=nodes, parameters=_args(),
+                    analysis={"str": {"J_n": J_n, "J_plant": inertia_factor * J_n, "t0": 0.05, "period": period,
+                                      "high": high}})
 
 
 @scenario
@@ -301,15 +430,19 @@ def repeated_overload(speed: float = 300.0, load: float = 3.0, base_load: float 
 def _im_rig(name: str, title: str, *, duration: float, dt: float, seed: int, machine: str,
             speed_profile: dict, load_profile: dict, load_speed_gain: dict | None = None,
             estimator: str = "global", energy_meter: bool = True, thermal: bool = True,
-            deep_bar: bool = True, parameters: dict | None = None,
+            deep_bar: bool = True, gains: dict | None = None, plant_extra: dict | None = None,
+            controller_extra: dict | None = None, parameters: dict | None = None,
             analysis: dict | None = None) -> Scenario:
     """Assemble the IM rig: plant (IM + inverter + dynamo), sensorless IRFOC, supervisor, scenario."""
     common = {"dt": dt}
+    ctrl = {**common, "machine": machine, "estimator": estimator, **(controller_extra or {})}
+    if gains:
+        ctrl["gains"] = json.dumps(gains)
     cfg = {
         "plant": ("drive_plant", "im_plant",
-                  {**common, "machine": machine, "seed": seed, "thermal": thermal, "deep_bar": deep_bar}),
-        "controller": ("drive_control", "irfoc_controller",
-                       {**common, "machine": machine, "estimator": estimator}),
+                  {**common, "machine": machine, "seed": seed, "thermal": thermal, "deep_bar": deep_bar,
+                   **(plant_extra or {})}),
+        "controller": ("drive_control", "irfoc_controller", ctrl),
         "supervisor": ("drive_protection", "supervisor",
                        {**common, "machine": machine, "energy_meter": energy_meter}),
         "scenario": ("drive_rig", "scenario",
@@ -355,6 +488,122 @@ def im_protection(speed: float = 1000 * RPM, load: float = 12.0, t_load: float =
                    load_profile={"kind": "constant", "value": 0.0},
                    load_speed_gain={"kind": "step", "t0": t_load, "before": 0.0, "after": load / speed},
                    parameters=_args(), analysis={"im_protection": {"t_load": t_load, "speed": speed}})
+
+
+@scenario
+def im_load_step(speed: float = 1000 * RPM, load: float = 6.7, t_on: float = 1.0, t_rise: float = 2.0,
+                 t_off: float = 5.0, adaptation: str = "lead", duration: float = 6.0, dt: float = 2e-4,
+                 seed: int = 0, machine: str = "aeg_eam90sy4") -> Scenario:
+    """Induction motor load test (seed 000 section VI.D, Figs. 12-13): rated load on the resistor bank, then released.
+
+    At 1000 r/min (reference ramp 0.2 -> 0.5 s) the bank is turned up by hand from ``t_on``
+    over ``t_rise`` seconds to ``load`` N m at the target speed (the dynamo's torque is
+    proportional to speed), held, and switched off at ``t_off`` (within one period): the
+    seed's "until the 28th second the torque is gradually being increased ... the load torque
+    was released and so the motor is instantaneously accelerated". ``t_rise`` = ``dt`` makes
+    the application a step too. Findings: the maximum speed error (seed: 16 r/min) and the
+    measured vs simulated ``i_q`` (Fig. 13, ``rfoc_currents``). ``adaptation``: ``lead`` (the
+    rig's design: lead + PI on the ``i_q`` mismatch crossing at 250 rad/s, load feed-forward
+    to ``i_q*``) or ``pi`` (the slow PI without feed-forward; ``IRFOCConfig.for_machine``).
+    """
+    if adaptation not in ("lead", "pi"):
+        raise ParameterError(f"scenario im_load_step: adaptation must be 'lead' or 'pi', got {adaptation!r}")
+    k = load / speed
+    gain = {"kind": "pwl", "points": [[t_on, 0.0], [t_on + max(t_rise, dt), k], [t_off, k],
+                                      [t_off + dt, 0.0]]}
+    return _im_rig("im_load_step", f"IM load test: {load:g} N m at {speed / RPM:g} r/min, "
+                   f"applied over {t_rise:g} s, released at {t_off:g} s ({adaptation} adaptation)",
+                   duration=duration, dt=dt, seed=seed, machine=machine,
+                   gains=None if adaptation == "lead" else {"load_design": "pi", "load_feedforward": False},
+                   speed_profile={"kind": "ramp", "t0": 0.2, "t1": 0.5, "v0": 0.0, "v1": speed},
+                   load_profile={"kind": "constant", "value": 0.0}, load_speed_gain=gain,
+                   parameters=_args(),
+                   analysis={"im_load_step": {"t_on": t_on, "t_off": t_off, "speed": speed,
+                                              "t_rise": t_rise, "load": load}})
+
+
+IM_ACCELERATION_VARIANTS = {
+    # variant: (controller's estimator mode, simulated motor with static friction)
+    "full": ("global", True),
+    "no_deep_bar": ("thermal", True),          # without the skin-effect estimation
+    "no_static_friction": ("global", False),   # no static friction in the simulated motor (1e)
+}
+
+
+@scenario
+def im_acceleration(variant: str = "full", adaptation: str = "lead", speed: float = 1000 * RPM,
+                    t0: float = 0.3, t_ramp: float = 1.3, load: float = 0.0, duration: float = 2.6,
+                    dt: float = 2e-4, seed: int = 0, machine: str = "aeg_eam90sy4") -> Scenario:
+    """Induction motor acceleration test (seed 000 section VI.C, Fig. 11): reference ramped 0 -> 1000 r/min in 1.3 s, then held.
+
+    ``variant``: ``full`` (the proposed scheme), ``no_deep_bar`` (without the skin-effect
+    estimation: the estimator's thermal model only, the rotor's DC resistance and nominal
+    leakage), ``no_static_friction`` (the simulated motor's mechanical equation without the
+    static and Coulomb friction of Fig. 1). ``load``: the resistor bank's torque at the target
+    speed [N m] (proportional to speed; 0: the dynamo's own friction only). ``adaptation``:
+    the load-torque adaptation, ``lead`` (the rig's) or ``pi`` (slow, no feed-forward), as in
+    ``im_load_step``. Findings: the tracking error during and after the ramp and the
+    oscillation at the start and at the end of the ramp.
+    """
+    if adaptation not in ("lead", "pi"):
+        raise ParameterError(f"scenario im_acceleration: adaptation must be 'lead' or 'pi', got {adaptation!r}")
+    if variant not in IM_ACCELERATION_VARIANTS:
+        raise ParameterError(f"scenario im_acceleration: variant must be one of "
+                             f"{', '.join(IM_ACCELERATION_VARIANTS)}, got {variant!r}")
+    estimator, static = IM_ACCELERATION_VARIANTS[variant]
+    gains = {} if static else {"static_friction": False}
+    if adaptation == "pi":
+        gains.update(load_design="pi", load_feedforward=False)
+    return _im_rig("im_acceleration", f"IM acceleration 0 -> {speed / RPM:g} r/min in {t_ramp:g} s "
+                   f"({variant}, {adaptation} adaptation)",
+                   duration=duration, dt=dt, seed=seed, machine=machine, estimator=estimator,
+                   gains=gains or None,
+                   speed_profile={"kind": "ramp", "t0": t0, "t1": t0 + t_ramp, "v0": 0.0, "v1": speed},
+                   load_profile={"kind": "constant", "value": 0.0},
+                   load_speed_gain={"kind": "constant", "value": load / speed},
+                   parameters=_args(),
+                   analysis={"im_acceleration": {"t0": t0, "t1": t0 + t_ramp, "speed": speed}})
+
+
+@scenario
+def im_steady_state(thermal_model: bool = True, thermal_time_scale: float = 1.0, speed: float = 1000 * RPM,
+                    load: float = 3.35, duration: float = 4000.0, dt: float = 2e-4, seed: int = 0,
+                    machine: str = "aeg_eam90sy4") -> Scenario:
+    """Induction motor steady state (seed 000 section VI.B, Fig. 10): 1000 r/min at half rated load while the motor heats, with and without the thermal model.
+
+    The bank gives ``load`` N m at the target (proportional to speed) from the start; the
+    reference ramps to ``speed`` over 0.2-0.5 s. ``thermal_model`` false runs the estimator
+    without its thermal model (``estimator=deep_bar``: constant Rs, rotor at the initial
+    temperature): the speed drifts as the plant heats. ``thermal_time_scale`` k > 1 divides
+    both thermal capacitances, in the plant *and* in the estimator's model, by k: the
+    temperatures then follow theta(t) = theta_1(k t) of the unscaled machine, with the same
+    steady state, as long as the electrical and speed dynamics (< 0.3 s) stay fast against
+    the scaled time constants (265 s / k, 1543 s / k); the thermal steps (plant 0.1 s,
+    estimator 1 s) scale with 1/k too. ``-p thermal_time_scale=100 -p duration=40`` is the
+    4000 s experiment in 40 s of simulated time. Findings: speed error and its drift,
+    temperatures measured and estimated.
+    """
+    if not thermal_time_scale >= 1.0:
+        raise ParameterError(f"scenario im_steady_state: thermal_time_scale must be >= 1, got {thermal_time_scale!r}")
+    from drive_core.im_params import ThermalParams
+
+    base = ThermalParams()
+    thermal = json.dumps({"C_s": base.C_s / thermal_time_scale, "C_r": base.C_r / thermal_time_scale})
+    return _im_rig("im_steady_state", f"IM steady state {speed / RPM:g} r/min, {load:g} N m, "
+                   f"{'with' if thermal_model else 'without'} thermal model"
+                   f"{f' (thermal time / {thermal_time_scale:g})' if thermal_time_scale != 1 else ''}",
+                   duration=duration, dt=dt, seed=seed, machine=machine,
+                   estimator="global" if thermal_model else "deep_bar",
+                   plant_extra={"thermal_params": thermal,
+                                "thermal_period": max(dt, 0.1 / thermal_time_scale)},
+                   controller_extra={"thermal_params": thermal,
+                                     "estimator_period": max(dt, 1.0 / thermal_time_scale)},
+                   speed_profile={"kind": "ramp", "t0": 0.2, "t1": 0.5, "v0": 0.0, "v1": speed},
+                   load_profile={"kind": "constant", "value": 0.0},
+                   load_speed_gain={"kind": "constant", "value": load / speed},
+                   parameters=_args(),
+                   analysis={"im_steady_state": {"speed": speed, "t_settled": 1.0,
+                                                 "time_scale": thermal_time_scale}})
 
 
 # -- the PMSM rig of seed 003 (issue 4) -------------------------------------------------------
@@ -416,3 +665,167 @@ def pmsm_flux_estimation(speed: float = 50.0, load: float = 1.9, duration: float
                     title=f"PMSM flux estimation (seed 003 Fig. 3) at {speed:g} rad/s, load {load:g} N m",
                     duration=duration, nodes=nodes, parameters=_args(),
                     analysis={"pmsm_flux": {"window": 0.2}})
+
+
+# -- seed 003's pulsating-torque reduction (issue 4, experiments 2-4) ----------------------
+
+def _pmsm_compensation_rig(*, speed_profile: dict, load: float, torque_control: str,
+                           cogging_compensation: bool, harmonics: bool, cogging: bool, omega0: float,
+                           design_speed: float, tau: float, omega_w: float, encoder_cpr: int,
+                           dt: float, seed: int, machine: str, estimator: bool = True) -> dict:
+    """Nodes of the seed 003 Fig. 1 structure: plant (torque sensor on, high-resolution
+    encoder), FOC with the classical or the feedback-linearising q axis (17)-(18) and the
+    optional adaptive cogging compensation (20)-(23), the flux/torque estimator node (its
+    coefficients reach the controller at lag 1; needed by the feedback-linearising law),
+    supervisor, scenario."""
+    if torque_control not in ("classical", "feedback_linearising"):
+        raise ParameterError(f"torque_control: 'classical' or 'feedback_linearising', got {torque_control!r}")
+    if torque_control == "feedback_linearising" and not estimator:
+        raise ParameterError("the feedback-linearising torque controller needs the flux estimator node")
+    common = {"dt": dt}
+    sensors = json.dumps({"sensors": {"encoder_cpr": encoder_cpr}})
+    cfg = {
+        "plant": ("drive_plant", "pmsm_plant",
+                  {**common, "machine": machine, "machine_overrides": sensors, "seed": seed,
+                   "harmonics": harmonics, "cogging": cogging, "torque_sensor": True, "omega0": omega0}),
+        "controller": ("drive_control", "pmsm_foc_controller",
+                       {**common, "machine": machine, "torque_control": torque_control,
+                        "cogging_compensation": cogging_compensation, "cogging_omega_w": omega_w}),
+        "pmsm_flux_estimator": ("drive_estimators", "pmsm_flux_estimator",
+                                # the high-resolution encoder needs no speed filter (a filter's lag
+                                # would turn a real speed ripple into false EMF harmonics)
+                                {**common, "machine": machine, "design_speed": design_speed, "tau": tau,
+                                 "speed_filter": 0.0}),
+        "supervisor": ("drive_protection", "supervisor", {**common, "machine": machine}),
+        "scenario": ("drive_rig", "scenario",
+                     {**common, "speed_profile": json.dumps(speed_profile),
+                      "load_profile": json.dumps({"kind": "constant", "value": load}),
+                      "load_speed_gain": json.dumps({"kind": "constant", "value": 0.0})}),
+    }
+    if not estimator:
+        del cfg["pmsm_flux_estimator"]
+    return {n: NodeSpec(pkg, exe, EXECUTABLES[(pkg, exe)], config=c) for n, (pkg, exe, c) in cfg.items()}
+
+
+@scenario
+def pmsm_ripple_compensation(speed: float = 5.0, t_step: float = 0.1, load: float = 1.9,
+                             torque_control: str = "feedback_linearising", harmonics: bool = True,
+                             cogging: bool = False, duration: float = 1.5, window: float = 0.5,
+                             tau: float = 0.1, encoder_cpr: int = 1048576, dt: float = 1e-4,
+                             seed: int = 0, machine: str = "grcar_pmac") -> Scenario:
+    """PMSM (seed 003 Fig. 4): speed step under 20 % load with the classical or the feedback-linearising torque controller (17)-(18); torque and speed ripple.
+
+    Flux harmonics on (Psi_q6 = 4 mVs, Psi_q12 = 2 mVs), cogging off (experiment 3 has it),
+    the flux estimator node converging from the nominal psi_pm during the run; ripple
+    measured over the last ``window`` s (``-p torque_control=classical`` for the baseline).
+    """
+    nodes = _pmsm_compensation_rig(
+        speed_profile={"kind": "step", "t0": t_step, "before": 0.0, "after": speed}, load=load,
+        torque_control=torque_control, cogging_compensation=False, harmonics=harmonics, cogging=cogging,
+        omega0=0.0, design_speed=speed, tau=tau, omega_w=20.0, encoder_cpr=encoder_cpr, dt=dt, seed=seed,
+        machine=machine)
+    return Scenario(name="pmsm_ripple_compensation",
+                    title=f"PMSM ripple compensation (seed 003 Fig. 4): {torque_control} torque control, "
+                          f"step to {speed:g} rad/s, load {load:g} N m",
+                    duration=duration, nodes=nodes, parameters=_args(),
+                    analysis={"step": {"signal": "speed", "t0": t_step, "initial": 0.0, "final": speed},
+                              "pmsm_ripple": {"t0": duration - window, "t1": duration}})
+
+
+@scenario
+def pmsm_cogging_compensation(speeds: list = None, plateau: float = 1.2, ramp: float = 0.3,
+                              load: float = 1.9, compensation: bool = True, omega_w: float = 20.0,
+                              harmonics: bool = False, encoder_cpr: int = 1048576, dt: float = 1e-4,
+                              seed: int = 0, machine: str = "grcar_pmac") -> Scenario:
+    """PMSM (seed 003 Fig. 2): speed tracking through a staircase of speeds at 20 % load with or without the adaptive cogging compensation (20)-(23); speed oscillation at each speed.
+
+    The reference ramps (``ramp`` s) to each of ``speeds`` [rad/s] (default 2, 4, 8, 16, 32)
+    and holds it for ``plateau`` s; the oscillation is measured over the second half of each
+    plateau. Cogging on, flux harmonics off (their 6th/12th orders coincide with the cogging
+    orders 24/48 per revolution; experiment 2 treats them), classical torque controller.
+    """
+    speeds = [2.0, 4.0, 8.0, 16.0, 32.0] if speeds is None else [float(v) for v in speeds]
+    if not speeds or any(not (math.isfinite(v) and v > 0) for v in speeds):
+        raise ParameterError(f"scenario pmsm_cogging_compensation: speeds must be > 0 rad/s, got {speeds!r}")
+    points, t, prev, windows = [[0.0, 0.0]], 0.2, 0.0, []
+    for v in speeds:
+        points += [[t, prev], [t + ramp, v]]
+        windows.append([t + ramp + 0.5 * plateau, t + ramp + plateau, v])
+        t, prev = t + ramp + plateau, v
+    nodes = _pmsm_compensation_rig(
+        speed_profile={"kind": "pwl", "points": points}, load=load, torque_control="classical",
+        cogging_compensation=compensation, harmonics=harmonics, cogging=True, omega0=0.0,
+        design_speed=max(speeds[0], 1.0), tau=0.1, omega_w=omega_w, encoder_cpr=encoder_cpr, dt=dt,
+        seed=seed, machine=machine, estimator=False)
+    return Scenario(name="pmsm_cogging_compensation",
+                    title=f"PMSM cogging compensation (seed 003 Fig. 2): "
+                          f"{'with' if compensation else 'without'} adaptive compensation, "
+                          f"speeds {', '.join(f'{v:g}' for v in speeds)} rad/s, load {load:g} N m",
+                    duration=t, nodes=nodes, parameters={**_args(), "speeds": speeds},
+                    analysis={"pmsm_cogging": {"windows": windows}})
+
+
+@scenario
+def pmsm_spectra(speed: float = 5.0, load: float = 1.9, compensation: bool = True, harmonics: bool = True,
+                 cogging: bool = False, duration: float = 2.5, window: float = 1.6, tau: float = 0.1,
+                 encoder_cpr: int = 1048576, dt: float = 1e-4, seed: int = 0,
+                 machine: str = "grcar_pmac") -> Scenario:
+    """PMSM (seed 003 Fig. 5): discrete spectra of the estimated torque and the speed in steady state, with or without compensation.
+
+    Plant started at ``speed`` (constant reference, 20 % load); with ``compensation`` the
+    feedback-linearising torque controller (17)-(18) (and, with ``cogging`` on, the adaptive
+    cogging compensation), without it the classical FOC. Spectra over the last ``window`` s.
+    """
+    nodes = _pmsm_compensation_rig(
+        speed_profile={"kind": "constant", "value": speed}, load=load,
+        torque_control="feedback_linearising" if compensation else "classical",
+        cogging_compensation=compensation and cogging, harmonics=harmonics, cogging=cogging,
+        omega0=speed, design_speed=speed, tau=tau, omega_w=20.0, encoder_cpr=encoder_cpr, dt=dt, seed=seed,
+        machine=machine)
+    return Scenario(name="pmsm_spectra",
+                    title=f"PMSM spectra (seed 003 Fig. 5) at {speed:g} rad/s, load {load:g} N m, "
+                          f"{'with' if compensation else 'without'} compensation",
+                    duration=duration, nodes=nodes, parameters=_args(),
+                    analysis={"pmsm_spectra": {"t0": duration - window, "t1": duration}})
+
+
+@scenario
+def pmsm_torque_constant_heating(identified: bool = True, torque: float = 8.0, speed: float = 60.0,
+                                 duration: float = 8.0, thermal_speedup: float = 500.0,
+                                 encoder_cpr: int = 1048576, dt: float = 1e-4, seed: int = 0,
+                                 machine: str = "grcar_pmac") -> Scenario:
+    """PMSM torque control under magnet heating (seed 001 Fig. 9-6): i_q* = t*/K_t with the nominal or the identified torque constant; torque error over a heating run.
+
+    Torque control at ``torque`` N m (no speed loop) against the load machine emulating a
+    dynamo on a resistor bank (``torque / speed`` N m s/rad: the shaft settles near ``speed``),
+    heat capacities divided by ``thermal_speedup`` (the run stands for ``thermal_speedup x
+    duration`` s of operation). With ``identified`` the controller uses K^_t = 3/2 p Psi^_q0 of
+    the flux-estimator node (its resistance from the measured winding temperature); the rig's
+    torque sensor measures the result.
+    """
+    if not (math.isfinite(speed) and speed > 0 and math.isfinite(torque) and torque > 0):
+        raise ParameterError(f"scenario pmsm_torque_constant_heating: torque and speed must be > 0, "
+                             f"got {torque!r}, {speed!r}")
+    nodes = _pmsm_compensation_rig(
+        speed_profile={"kind": "constant", "value": 0.0}, load=0.0, torque_control="classical",
+        # tau = 0.3 s: the heating is slow. Speed 60 rad/s: the Fourier estimator's 12th-harmonic
+        # adaptation loses stability near 200 rad/s (docs/pmsm.md, experiment 6)
+        cogging_compensation=False, harmonics=True, cogging=True, omega0=0.0, design_speed=speed, tau=0.3,
+        omega_w=20.0, encoder_cpr=encoder_cpr, dt=dt, seed=seed, machine=machine)
+    plant, ctrl, est, sc = (nodes[k] for k in ("plant", "controller", "pmsm_flux_estimator", "scenario"))
+    nodes["plant"] = NodeSpec(plant.package, plant.executable, plant.stage,
+                              config={**plant.config, "thermal_speedup": thermal_speedup})
+    nodes["controller"] = NodeSpec(ctrl.package, ctrl.executable, ctrl.stage, config={
+        **ctrl.config, "torque_profile": json.dumps({"kind": "constant", "value": torque}),
+        "torque_constant": "identified" if identified else "nominal"})
+    nodes["pmsm_flux_estimator"] = NodeSpec(est.package, est.executable, est.stage,
+                                            config={**est.config, "resistance_from_temperature": True})
+    nodes["scenario"] = NodeSpec(sc.package, sc.executable, sc.stage, config={
+        **sc.config, "load_speed_gain": json.dumps({"kind": "constant", "value": torque / speed})})
+    return Scenario(name="pmsm_torque_constant_heating",
+                    title=f"PMSM torque control {torque:g} N m under magnet heating (seed 001 Fig. 9-6), "
+                          f"{'identified' if identified else 'nominal'} K_t, {duration * thermal_speedup / 60:g} "
+                          f"min of heating",
+                    duration=duration, nodes=nodes, parameters=_args(),
+                    analysis={"pmsm_kt_heating": {"torque": torque, "thermal_speedup": thermal_speedup,
+                                                  "window": 0.2, "t_start": 0.1}})

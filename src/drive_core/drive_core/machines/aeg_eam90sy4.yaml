@@ -44,7 +44,14 @@ rated:
   V: 400.0        # V rms line to line (star: 230.9 V phase)
   omega: 148.7021 # rad/s = 1420 r/min
 converter:
-  V_dc: 540.0     # three-phase diode rectifier on 400 V: 1.35 x 400
+  # Three-phase diode bridge on the 400 V mains with a DC-link capacitor (the VSI's): the
+  # capacitor charges to the line-to-line peak sqrt(2) x 400 = 565.7 V (1.35 x 400 = 540 V is
+  # the mean of a bridge feeding a continuous inductive current, not a capacitor link), less
+  # two diode drops (1.6 V) and half the six-pulse ripple at the rated input (1.3 kW, 2.3 A
+  # on 470 uF: I/(6 f C) = 16 V p-p, -8 V): 556 V. Its linear range V_dc/sqrt(3) = 321 V
+  # is 1.7 % below the motor's rated phase peak 326.6 V, so the inverter uses SVPWM with
+  # overmodulation (hexagon, line-to-line voltages up to V_dc; docs/induction_machine.md).
+  V_dc: 556.0
   f_pwm: 10000.0
 sensors:
   encoder_cpr: 1024   # seed 000: 1024-line encoder (counts as the issue states)

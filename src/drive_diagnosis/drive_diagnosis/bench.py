@@ -1,0 +1,464 @@
+"""Concealed-effect benchmark: recordings from truth plants with hidden effects, diagnosed blind.
+
+``run_bench(n, seed, out)``:
+
+1. **Generate** (this process): for each case draw a machine (DC ``festo_emms_as_70``, PMSM
+   ``grcar_pmac``), a kind (clean 20 %, one effect 65 %, two effects 15 %), the effect types
+   and sizes (``EFFECTS``: cogging 0.5-3 % of rated torque, friction 1-5 %, winding
+   temperature rise 20-80 K, dead time 0.5-3 us, inertia 10-50 %, ...), a detuning of the
+   nominal model (each of R, L, J, B, Ke = Kt / psi_pm by up to +-3 %), and whether the
+   voltages are recorded (85 %; otherwise a current-controlled recording, mechanical effects
+   only). The experiment is :func:`excitation_scenario` (closed-loop speed control with
+   reversals and load steps; the controller is designed on the *nominal* model), run
+   composed with the rig's own plant stages, the truth plant carrying the hidden effect;
+   sensor noise and quantisation are the machine file's. The bag's description holds the
+   nominal model only; the truth goes to ``truth.json`` outside the bag directory.
+2. **Diagnose** each bag with ``rig diagnose`` in a separate process (nothing of the truth
+   can leak), and the PySINDy baseline on the same bags (also a separate process, see
+   :mod:`drive_diagnosis.baseline`; its threshold set on separate development recordings).
+3. **Score**: naming accuracy per effect type, confusion matrix, false alarms on clean
+   recordings, relative magnitude errors, held-out rms reduction; a Markdown table.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+DC, PMSM = "festo_emms_as_70", "grcar_pmac"
+
+#: effect -> machines it can be hidden in (the rig's plants) and whether it needs voltages
+EFFECTS = {
+    "dc": ["coulomb_friction", "viscous_friction", "inertia_error", "back_emf_error", "dead_time",
+           "current_sensor_offset", "current_sensor_gain"],
+    "pmsm": ["cogging", "flux_harmonics", "coulomb_friction", "viscous_friction", "inertia_error",
+             "back_emf_error", "dead_time", "current_sensor_offset", "current_sensor_gain",
+             "thermal_resistance"],
+}
+NEEDS_VOLTAGE = {"dead_time", "thermal_resistance", "current_sensor_gain", "flux_harmonics"}
+DURATION = 2.0
+
+
+def excitation_profiles(kind: str, duration: float = DURATION):
+    """Speed and load profiles with reversals and load steps (drive_core.profiles JSON), the
+    2 s pattern repeated up to ``duration``."""
+    if kind == "dc":
+        sp = [[0, 0], [0.05, 150], [0.3, 150], [0.45, -100], [0.7, -100], [0.8, 40], [1.0, 250],
+              [1.2, 250], [1.35, -200], [1.6, -200], [1.7, 0], [1.8, 80], [2.0, 80]]
+        ld = [[0, 0], [0.2, 0.6], [0.55, -0.4], [0.9, 0.9], [1.3, 0.2], [1.65, -0.7], [1.85, 0.3]]
+    else:
+        sp = [[0, 0], [0.05, 30], [0.3, 30], [0.45, -20], [0.7, -20], [0.8, 10], [1.0, 40],
+              [1.2, 40], [1.35, -35], [1.6, -35], [1.7, 0], [1.8, 15], [2.0, 15]]
+        ld = [[0, 0], [0.2, 2.5], [0.55, -1.5], [0.9, 4.0], [1.3, 1.0], [1.65, -3.0], [1.85, 1.5]]
+    reps = max(1, int(math.ceil(duration / DURATION)))
+    sp = [[p[0] + r * DURATION + (1e-3 if r and p[0] == 0 else 0.0), p[1]] for r in range(reps) for p in sp]
+    ld = [[p[0] + r * DURATION + (1e-3 if r and p[0] == 0 else 0.0), p[1]] for r in range(reps) for p in ld]
+    return {"kind": "pwl", "points": sp}, {"kind": "steps", "points": ld}
+
+
+def excitation_scenario(kind: str, nominal_overrides: dict, seed: int, duration: float = DURATION):
+    """The benchmark experiment on the rig's scenarios, nominal model in every node's config."""
+    from drive_rig import scenarios
+    from drive_rig.scenarios import NodeSpec
+
+    sp, ld = excitation_profiles(kind, duration)
+    if kind == "dc":
+        base = scenarios.make("speed_step", duration=duration, seed=seed)
+    else:
+        base = scenarios.make("pmsm_speed_step", duration=duration, seed=seed, harmonics=False, cogging=False)
+    ovr = json.dumps(nominal_overrides)
+    nodes = {}
+    for name, ns in base.nodes.items():
+        cfg = dict(ns.config)
+        if "machine_overrides" in cfg or name in ("plant", "controller", "supervisor"):
+            cfg["machine_overrides"] = ovr
+        if name == "scenario":
+            cfg["speed_profile"] = json.dumps(sp)
+            cfg["load_profile"] = json.dumps(ld)
+        nodes[name] = NodeSpec(ns.package, ns.executable, ns.stage, config=cfg)
+    import dataclasses
+    return dataclasses.replace(base, name="diagnosis_excitation",
+                               title=f"diagnosis excitation ({kind}): reversals and load steps",
+                               nodes=nodes, parameters={"kind": kind, "seed": seed})
+
+
+def _u(rng, lo, hi):
+    return float(rng.uniform(lo, hi))
+
+
+def _sgn(rng):
+    return 1.0 if rng.random() < 0.5 else -1.0
+
+
+#: effect sizes (ranges of the draw); "hard": the low end, just above the tuning tolerances
+SIZES = {
+    "normal": {"coulomb": (0.01, 0.05), "viscous_pmsm": (0.01, 0.05), "viscous_dc": (0.1, 0.4),
+               "inertia": (0.1, 0.5), "emf": (0.08, 0.2), "dead_time": (0.5e-6, 3e-6),
+               "offset": (0.005, 0.03), "gain": (0.05, 0.15), "cogging": (0.005, 0.03),
+               "flux6": (0.01, 0.04), "flux12": (0.0, 0.02), "thermal": (20.0, 80.0)},
+    "hard": {"coulomb": (0.005, 0.012), "viscous_pmsm": (0.005, 0.012), "viscous_dc": (0.08, 0.12),
+             "inertia": (0.1, 0.15), "emf": (0.06, 0.09), "dead_time": (0.2e-6, 0.5e-6),
+             "offset": (0.002, 0.006), "gain": (0.04, 0.06), "cogging": (0.003, 0.006),
+             "flux6": (0.004, 0.01), "flux12": (0.0, 0.005), "thermal": (10.0, 25.0)},
+}
+
+
+def draw_case(rng, idx: int, machines=("dc", "pmsm"), sizes: str = "normal") -> dict:
+    """One benchmark case: machine, hidden effects with sizes, detuning, voltages recorded."""
+    S = SIZES[sizes]
+    from drive_core.machines import load_machine
+
+    kind = machines[int(rng.integers(len(machines)))]
+    spec = load_machine(DC if kind == "dc" else PMSM)
+    P = spec.parameters
+    u = rng.random()
+    n_eff = 0 if u < 0.2 else (1 if u < 0.85 else 2)
+    voltages = bool(rng.random() < 0.85)
+    pool = [e for e in EFFECTS[kind] if voltages or e not in NEEDS_VOLTAGE]
+    hidden = [str(x) for x in rng.choice(pool, size=n_eff, replace=False)] if n_eff else []
+    # avoid two effects that are one and the same signature in the benchmark's pairs
+    if set(hidden) >= {"back_emf_error", "current_sensor_gain"}:
+        hidden = hidden[:1]
+    detune = {k: 1.0 + _u(rng, -0.03, 0.03) for k in ("R", "L", "J", "B", "K")}
+    nominal = {"parameters": {}}
+    if kind == "dc":
+        nominal["parameters"] = {"R": P.R * detune["R"], "L": P.L * detune["L"], "J": P.J * detune["J"],
+                                 "B": P.B * detune["B"], "Ke": P.Ke * detune["K"], "Kt": P.Kt * detune["K"]}
+    else:
+        nominal["parameters"] = {"R": P.R * detune["R"], "Ld": P.Ld * detune["L"], "Lq": P.Lq * detune["L"],
+                                 "J": P.J * detune["J"], "psi_pm": P.psi_pm * detune["K"]}
+    truth = {"parameters": {}, "converter": {}, "sensors": {}}
+    extras = {}
+    sizes = {}
+    Tr = spec.rated.T
+    Ir = spec.rated.I or spec.rated.I_peak
+    for e in hidden:
+        if e == "coulomb_friction":
+            f = _u(rng, *S["coulomb"])
+            truth["parameters"]["T_coulomb"] = P.T_coulomb + f * Tr
+            if kind == "dc":
+                truth["parameters"]["T_static"] = (P.T_coulomb + f * Tr) * 1.2
+            sizes[e] = {"dT_c": f * Tr, "relative_to_rated": f}
+        elif e == "viscous_friction":
+            f = _u(rng, *S["viscous_pmsm"])
+            if kind == "dc":
+                # the DC machine's B already carries 40 % of rated torque at 200 rad/s: its error
+                # is sized against B (10-40 %), not against rated torque
+                f = _u(rng, *S["viscous_dc"])
+                dB = f * P.B * _sgn(rng)
+            else:
+                dB = f * Tr / 35.0
+            truth["parameters"]["B"] = max(P.B + dB, 0.0)
+            sizes[e] = {"dB": truth["parameters"]["B"] - P.B, "relative_to_rated": f}
+        elif e == "inertia_error":
+            f = _u(rng, *S["inertia"]) * _sgn(rng)
+            truth["parameters"]["J"] = P.J * (1 + f)
+            sizes[e] = {"relative": f}
+        elif e == "back_emf_error":
+            f = _u(rng, *S["emf"]) * _sgn(rng)
+            if kind == "dc":
+                truth["parameters"].update(Ke=P.Ke * (1 + f), Kt=P.Kt * (1 + f))
+            else:
+                truth["parameters"]["psi_pm"] = P.psi_pm * (1 + f)
+            sizes[e] = {"relative": f}
+        elif e == "dead_time":
+            td = _u(rng, *S["dead_time"])
+            truth["converter"]["dead_time"] = td
+            sizes[e] = {"dead_time_s": td}
+        elif e == "current_sensor_offset":
+            f = _u(rng, *S["offset"]) * _sgn(rng)
+            truth["sensors"]["current_offset"] = f * Ir
+            sizes[e] = {"offset_A": f * Ir}
+        elif e == "current_sensor_gain":
+            f = _u(rng, *S["gain"]) * _sgn(rng)
+            truth["sensors"]["current_gain"] = 1 + f
+            sizes[e] = {"gain": 1 + f}
+        elif e == "cogging":
+            f = _u(rng, *S["cogging"])
+            ph = _u(rng, 0, 2 * math.pi)
+            extras["cogging"] = {"a1": f * Tr * math.cos(ph), "b1": f * Tr * math.sin(ph)}
+            sizes[e] = {"amplitude_Nm": f * Tr, "order": 24}
+        elif e == "flux_harmonics":
+            f6 = _u(rng, *S["flux6"]) * _sgn(rng)
+            f12 = _u(rng, *S["flux12"]) * _sgn(rng)
+            extras["flux_emf"] = {"Psi_q6": f6 * P.psi_pm, "Psi_q12": f12 * P.psi_pm}
+            sizes[e] = {"Psi_q6": f6 * P.psi_pm, "Psi_q12": f12 * P.psi_pm}
+        elif e == "thermal_resistance":
+            dT = _u(rng, *S["thermal"])
+            sizes[e] = {"temperature_rise_K_target": dT}
+            extras["thermal_target_K"] = dT
+    return {"index": idx, "kind": kind, "machine": DC if kind == "dc" else PMSM, "hidden": hidden,
+            "sizes": sizes, "nominal_overrides": nominal, "truth_overrides": truth, "extras": extras,
+            "voltages": voltages, "seed": int(rng.integers(0, 2 ** 31 - 1))}
+
+
+def generate(case: dict, out: Path, duration: float = DURATION) -> Path:
+    """Run the case's experiment composed with the truth plant; write the bag (nominal description)."""
+    from drive_core.machines import load_machine_with_overrides
+    from drive_rig.bagio import BagWriter
+    from drive_rig.composed import ComposedRun
+
+    kind = case["kind"]
+    sc = excitation_scenario(kind, case["nominal_overrides"], case["seed"], duration)
+    stages = sc.stages()
+    plant_stage = next(s for s in stages if s.master)
+    # truth = the machine file + the hidden effect (the nominal detuning is the model's error)
+    tr = {k: v for k, v in case["truth_overrides"].items() if v}
+    truth_spec = load_machine_with_overrides(case["machine"], json.dumps(tr) if tr else "")
+    if kind == "dc":
+        from drive_plant.dc_plant import DCDrivePlant
+        plant_stage.plant = DCDrivePlant(truth_spec, plant_stage.dt, seed=case["seed"])
+    else:
+        from drive_core.pmsm_params import PMSMExtras, grcar_pmac_extras
+        from drive_plant.pmsm_plant import PMSMDrivePlant
+        ex = grcar_pmac_extras().to_mapping()
+        ex["flux"] = {}
+        ex["cogging"] = dict(case["extras"].get("cogging", {}))
+        if "flux_emf" in case["extras"]:
+            ex.pop("flux")
+            ex["flux_emf"] = dict(case["extras"]["flux_emf"])
+        if "thermal_target_K" in case["extras"]:
+            # a small stator heat capacity: the winding heats by the target over the run at the
+            # benchmark's mean copper loss (about 6 W: 1.5 R |i|^2 at ~3.5 A rms)
+            ex["thermal"] = dict(ex["thermal"], C_s=6.0 * duration / case["extras"]["thermal_target_K"],
+                                 G_sa=0.01, G_sr=0.0)
+        extras = PMSMExtras.from_mapping(ex, "benchmark truth extras")
+        plant_stage.plant = PMSMDrivePlant(truth_spec, plant_stage.dt, seed=case["seed"], extras=extras)
+    bag = out / f"case{case['index']:03d}"
+    drop = set() if case["voltages"] else {"phase_voltages", "voltage_command"}
+    drop |= {"temperature_stator", "temperature_rotor"}   # no winding sensors on the benchmark rig
+    with BagWriter(bag, description=sc.describe()) as w:
+        def sink(key, t_ns, values):
+            if key not in drop:
+                w.write(key, t_ns, values)
+        ComposedRun(stages).run(sc.duration, sink=sink)
+    if kind == "pmsm":
+        m = plant_stage.plant.motor
+        case["truth_end"] = {"T_s": m.T_s, "T_r": m.T_r}
+        if "thermal_resistance" in case["hidden"]:
+            case["sizes"]["thermal_resistance"]["temperature_rise_K"] = m.T_s - extras.thermal.T_amb
+    return bag
+
+
+# ------------------------------------------------------------------------- scoring
+MAGNITUDE_KEYS = {
+    "coulomb_friction": ("dT_c", "dT_c"), "viscous_friction": ("dB", "dB"),
+    "inertia_error": ("relative", "relative"), "dead_time": ("dead_time_s", "dead_time_s"),
+    "current_sensor_offset": ("offset_A", "offset_A"), "current_sensor_gain": ("gain", "gain"),
+    "cogging": ("amplitude_Nm", "amplitude_Nm"), "flux_harmonics": ("Psi_q6", "Psi_q6"),
+    "thermal_resistance": ("temperature_rise_K", "temperature_rise_K"),
+}
+
+
+def magnitude_error(effect: str, truth: dict, found: dict, kind: str) -> float | None:
+    """Relative error of the recovered size of ``effect`` against the truth (deviations from
+    the machine file, so the nominal model's detuning does not count as an error)."""
+    from drive_core.machines import load_machine
+    P = load_machine(DC if kind == "dc" else PMSM).parameters
+    t = f = None
+    if effect == "back_emf_error":
+        t = truth.get("relative")
+        K = found.get("Ke") if kind == "dc" else (found.get("psi_pm") or found.get("psi_pm_emf"))
+        f = None if K is None else K / (P.Ke if kind == "dc" else P.psi_pm) - 1.0
+    elif effect == "inertia_error":
+        t = truth.get("relative")
+        f = None if found.get("J") is None else found["J"] / P.J - 1.0
+    elif effect == "viscous_friction":
+        t = truth.get("dB")
+        f = None if found.get("B") is None else found["B"] - P.B
+    elif effect == "coulomb_friction":
+        t = truth.get("dT_c")
+        f = None if found.get("T_coulomb") is None else found["T_coulomb"] - P.T_coulomb
+    elif effect == "current_sensor_gain":
+        t = None if truth.get("gain") is None else truth["gain"] - 1.0
+        f = None if found.get("gain") is None else found["gain"] - 1.0
+    else:
+        k = {"dead_time": "dead_time_s", "current_sensor_offset": "offset_A", "cogging": "amplitude_Nm",
+             "flux_harmonics": "Psi_q6", "thermal_resistance": "temperature_rise_K"}.get(effect)
+        if k:
+            t, f = truth.get(k), found.get(k)
+    if t is None or f is None or not t:
+        return None
+    return abs(f - t) / abs(t)
+
+
+def score(cases: list, key: str = "diagnosis") -> dict:
+    """Naming accuracy, confusion, false alarms, magnitude errors, held-out reduction."""
+    per = {}
+    conf: dict = {}
+    clean_total = clean_alarm = 0
+    exact = 0
+    mags: dict = {}
+    reductions = []
+    for c in cases:
+        d = c.get(key) or {}
+        names = sorted({e["name"] for e in d.get("effects", [])})
+        truth = sorted(c["hidden"])
+        if names == truth:
+            exact += 1
+        if not truth:
+            clean_total += 1
+            clean_alarm += bool(names)
+            for n in names:
+                conf.setdefault("none", {}).setdefault(n, 0)
+                conf["none"][n] += 1
+            if not names:
+                conf.setdefault("none", {}).setdefault("none", 0)
+                conf["none"]["none"] += 1
+        for t in truth:
+            p = per.setdefault(t, {"n": 0, "found": 0})
+            p["n"] += 1
+            ok = t in names
+            p["found"] += ok
+            row = conf.setdefault(t, {})
+            if ok:
+                row[t] = row.get(t, 0) + 1
+            others = [n for n in names if n not in truth]
+            if not ok:
+                lab = others[0] if others else "none"
+                row[lab] = row.get(lab, 0) + 1
+            if ok:
+                fe = next(e for e in d["effects"] if e["name"] == t)
+                err = magnitude_error(t, c["sizes"].get(t, {}), fe.get("parameters", {}), c["kind"])
+                if err is not None:
+                    mags.setdefault(t, []).append(err)
+        if truth and d.get("fit"):
+            b, a = d["fit"].get("before", {}), d["fit"].get("after", {})
+            rs = [b[s]["rms"] / a[s]["rms"] for s in b if s in a and a[s]["rms"] > 0]
+            if rs:
+                reductions.append(max(rs))
+    return {"cases": len(cases), "exact": exact, "per_effect": per, "confusion": conf,
+            "clean": clean_total, "false_alarms": clean_alarm,
+            "magnitude_error_median": {k: float(np.median(v)) for k, v in mags.items()},
+            "magnitude_within_15pct": {k: float(np.mean(np.array(v) < 0.15)) for k, v in mags.items()},
+            "held_out_reduction_median": float(np.median(reductions)) if reductions else None,
+            "held_out_reduction_ge3": float(np.mean(np.array(reductions) >= 3)) if reductions else None}
+
+
+def table_md(s_proj: dict, s_base: dict | None) -> str:
+    lines = ["| effect | cases | rig diagnose | PySINDy baseline | magnitude error (median) | within 15 % |",
+             "|---|---|---|---|---|---|"]
+    keys = sorted(set(s_proj["per_effect"]) | set((s_base or {}).get("per_effect", {})))
+    for k in keys:
+        p = s_proj["per_effect"].get(k, {"n": 0, "found": 0})
+        b = (s_base or {}).get("per_effect", {}).get(k, {"n": 0, "found": 0})
+        me = s_proj["magnitude_error_median"].get(k)
+        w = s_proj["magnitude_within_15pct"].get(k)
+        lines.append(f"| {k} | {p['n']} | {p['found']}/{p['n']} | {b['found']}/{b['n']} | "
+                     f"{'' if me is None else f'{100 * me:.1f} %'} | {'' if w is None else f'{100 * w:.0f} %'} |")
+    fa_p = f"{s_proj['false_alarms']}/{s_proj['clean']}"
+    fa_b = f"{s_base['false_alarms']}/{s_base['clean']}" if s_base else "-"
+    lines.append(f"| clean (false alarms) | {s_proj['clean']} | {fa_p} | {fa_b} | | |")
+    lines.append(f"| all exactly right | {s_proj['cases']} | {s_proj['exact']}/{s_proj['cases']} | "
+                 f"{s_base['exact'] if s_base else '-'}/{s_proj['cases']} | | |")
+    return "\n".join(lines)
+
+
+def confusion_md(s: dict) -> str:
+    labels = sorted({k for row in s["confusion"].values() for k in row} | set(s["confusion"]))
+    lines = ["| truth \\ named | " + " | ".join(labels) + " |", "|---" * (len(labels) + 1) + "|"]
+    for t in sorted(s["confusion"]):
+        row = s["confusion"][t]
+        lines.append(f"| {t} | " + " | ".join(str(row.get(l, "")) for l in labels) + " |")
+    return "\n".join(lines)
+
+
+def _rig() -> list[str]:
+    exe = Path(sys.executable).with_name("rig")
+    if exe.exists():
+        return [str(exe)]
+    return [sys.executable, "-m", "drive_rig.cli"]
+
+
+def run_bench(n: int = 10, seed: int = 1, out: str | Path | None = None, machines=("dc", "pmsm"),
+              baseline: bool = True, dev: int = 8, progress=print, sizes: str = "normal") -> dict:
+    """Generate ``n`` cases, diagnose each in a separate process, score; returns the summary."""
+    out = Path(out) if out else Path("bags") / f"diagnose-bench-{seed}"
+    out.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(seed)
+    truth_dir = out / "truth"
+    truth_dir.mkdir(exist_ok=True)
+    cases = [draw_case(rng, i, machines, sizes) for i in range(n)]
+    dev_rng = np.random.default_rng(seed + 10_000)
+    dev_cases = [draw_case(dev_rng, 1000 + i, machines, sizes) for i in range(dev)] if baseline else []
+    t0 = time.monotonic()
+    for c in cases + dev_cases:
+        c["bag"] = str(generate(c, out / ("dev" if c["index"] >= 1000 else "cases")))
+        (truth_dir / f"case{c['index']:04d}.json").write_text(json.dumps(c, indent=1, default=float))
+        progress(f"generated case {c['index']}: {c['kind']} hidden={c['hidden']} voltages={c['voltages']}")
+    t_gen = time.monotonic() - t0
+    walls = []
+    for c in cases:
+        js = out / "diagnoses" / f"case{c['index']:03d}.json"
+        js.parent.mkdir(exist_ok=True)
+        t1 = time.monotonic()
+        r = subprocess.run(_rig() + ["diagnose", c["bag"], "--json", str(js)], capture_output=True, text=True)
+        walls.append(time.monotonic() - t1)
+        c["diagnosis"] = json.loads(js.read_text()) if r.returncode == 0 and js.exists() else \
+            {"effects": [], "error": r.stderr.strip()[-500:]}
+        names = [e["name"] for e in c["diagnosis"].get("effects", [])]
+        progress(f"case {c['index']}: hidden {c['hidden']} -> named {names} ({walls[-1]:.1f} s)")
+    s_proj = score(cases)
+    s_base = None
+    if baseline:
+        from .baseline import run_baseline_subprocess
+        th = run_baseline_subprocess([c["bag"] for c in dev_cases], [c["hidden"] for c in dev_cases], out)
+        res = run_baseline_subprocess([c["bag"] for c in cases], None, out, threshold=th)
+        for c, b in zip(cases, res):
+            c["baseline"] = b
+        s_base = score(cases, "baseline")
+        s_base["threshold"] = th
+    summary = {"n": n, "seed": seed, "sizes": sizes, "generation_s": t_gen, "diagnose_wall_s_median": float(np.median(walls)),
+               "project": s_proj, "baseline": s_base,
+               "cases": [{k: c.get(k) for k in ("index", "kind", "hidden", "voltages", "sizes")} |
+                         {"named": [e["name"] for e in c["diagnosis"].get("effects", [])],
+                          "baseline": [e["name"] for e in (c.get("baseline") or {}).get("effects", [])]}
+                         for c in cases]}
+    (out / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
+    md = [f"# rig diagnose-bench --n {n} --seed {seed} --sizes {sizes}", "",
+          table_md(s_proj, s_base), "", "Confusion matrix (rig diagnose):", "", confusion_md(s_proj), "",
+          f"Held-out prediction-error rms reduction where an effect was present: median "
+          f"{s_proj['held_out_reduction_median']}, share >= 3x: {s_proj['held_out_reduction_ge3']}",
+          f"Wall time per diagnosis (2 s recording, separate process): median {np.median(walls):.1f} s", ""]
+    md.append("| case | machine | voltages | hidden | rig diagnose | PySINDy |")
+    md.append("|---|---|---|---|---|---|")
+    for c in summary["cases"]:
+        md.append(f"| {c['index']} | {c['kind']} | {'yes' if c['voltages'] else 'no'} | "
+                  f"{', '.join(c['hidden']) or '-'} | {', '.join(c['named']) or '-'} | {', '.join(c['baseline']) or '-'} |")
+    (out / "summary.md").write_text("\n".join(md) + "\n")
+    summary["markdown"] = "\n".join(md)
+    return summary
+
+
+def timing_bench(out: str | Path, duration: float = 20.0, progress=print) -> dict:
+    """Wall time of ``rig diagnose`` (separate process) on a ``duration`` s recording at the
+    rig's control rate (10 kHz), one DC and one PMSM, each with one hidden effect."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    res = {}
+    for kind, machine, truth, hidden in (
+            ("dc", DC, {"parameters": {"T_coulomb": 0.16, "T_static": 0.19}}, ["coulomb_friction"]),
+            ("pmsm", PMSM, {}, ["cogging"])):
+        case = {"index": 900 + len(res), "kind": kind, "machine": machine, "hidden": hidden, "sizes": {},
+                "nominal_overrides": {"parameters": {}}, "truth_overrides": truth,
+                "extras": {"cogging": {"a1": 0.1, "b1": 0.05}} if kind == "pmsm" else {},
+                "voltages": True, "seed": 3}
+        t0 = time.monotonic()
+        bag = generate(case, out, duration)
+        t_gen = time.monotonic() - t0
+        js = out / f"timing_{kind}.json"
+        t1 = time.monotonic()
+        r = subprocess.run(_rig() + ["diagnose", str(bag), "--json", str(js)], capture_output=True, text=True)
+        wall = time.monotonic() - t1
+        named = [e["name"] for e in json.loads(js.read_text())["effects"]] if r.returncode == 0 else r.stderr[-300:]
+        res[kind] = {"duration_s": duration, "generate_s": t_gen, "diagnose_wall_s": wall, "named": named}
+        progress(f"{kind}: {duration:g} s recording diagnosed in {wall:.1f} s wall (named {named})")
+    (out / "timing.json").write_text(json.dumps(res, indent=1))
+    return res

@@ -1,0 +1,73 @@
+"""Command-line shells of the diagnosis (hosted by ``rig``; see drive_rig.cli).
+
+``rig diagnose RECORDING [--model FILE] --json OUT [--report DIR]`` and
+``rig diagnose-bench [--n N] [--seed S] [--out DIR]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_parsers(sub) -> None:
+    """Add the ``diagnose`` and ``diagnose-bench`` subcommands to ``rig``'s subparsers."""
+    s = sub.add_parser("diagnose", help="name the physics a model leaves out of a recording (issue 5)")
+    s.add_argument("recording", help="bag directory, .mcap or .csv (with its sidecar .yaml)")
+    s.add_argument("--model", help="nominal machine YAML (default: the recording's own description)")
+    s.add_argument("--json", required=True, help="write the diagnosis JSON here")
+    s.add_argument("--report", help="write report.md and PNG figures into this directory")
+    s.add_argument("--model-out", help="updated machine YAML (default: <json stem>.model.yaml)")
+    s.set_defaults(fn=cmd_diagnose)
+    s = sub.add_parser("diagnose-bench", help="concealed-effect benchmark of rig diagnose (+ PySINDy baseline)")
+    s.add_argument("--n", type=int, default=10, help="number of recordings")
+    s.add_argument("--seed", type=int, default=1)
+    s.add_argument("--out", help="directory for bags, truth and results (default bags/diagnose-bench-<seed>)")
+    s.add_argument("--machines", default="dc,pmsm", help="comma-separated: dc, pmsm")
+    s.add_argument("--no-baseline", action="store_true", help="skip the PySINDy baseline")
+    s.add_argument("--sizes", choices=("normal", "hard"), default="normal",
+                   help="effect size ranges (hard: the low end, just above the tuning tolerances)")
+    s.add_argument("--timing", action="store_true",
+                   help="instead: wall time of rig diagnose on a 20 s recording (DC and PMSM)")
+    s.set_defaults(fn=cmd_bench)
+
+
+def cmd_diagnose(args) -> int:
+    from .diagnose import diagnose
+
+    d = diagnose(args.recording, model=args.model, report_dir=args.report, json_out=args.json,
+                 model_out=args.model_out)
+    if d.effects:
+        print(f"{Path(args.recording).name}: {len(d.effects)} missing effect(s) ({d.path} comparison):")
+        for e in d.effects:
+            print(f"  {e['name']}: {e['evidence']} (held-out rms x{e['improvement']:.1f} better)")
+    else:
+        print(f"{Path(args.recording).name}: nothing missing ({d.path} comparison)")
+    for s, v in d.fit_before.items():
+        a = d.fit_after.get(s)
+        if a:
+            print(f"  {s}: held-out rms {v['rms']:.4g} -> {a['rms']:.4g} (NRMSE {v['nrmse']:.3g} -> {a['nrmse']:.3g})")
+    print(f"  json: {args.json}")
+    if args.report:
+        print(f"  report: {Path(args.report) / 'report.md'}")
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from .bench import run_bench, timing_bench
+
+    if args.timing:
+        timing_bench(Path(args.out or "bags/diagnose-timing"))
+        return 0
+    s = run_bench(n=args.n, seed=args.seed, out=args.out,
+                  machines=tuple(m.strip() for m in args.machines.split(",") if m.strip()),
+                  baseline=not args.no_baseline, sizes=args.sizes)
+    print(s["markdown"])
+    return 0
+
+
+def standalone(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="rig")
+    add_parsers(p.add_subparsers(dest="command", required=True))
+    args = p.parse_args(argv)
+    return args.fn(args)

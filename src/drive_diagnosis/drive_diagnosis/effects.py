@@ -1,0 +1,659 @@
+"""The effect library: each candidate is a parameterised physical model with a signature.
+
+A candidate adds ``Phi theta`` to the residual equations of :mod:`drive_diagnosis.equations`
+(``y = g_nom - g_true`` etc., linear in its parameters ``theta``; hyper-parameters such as
+an order or a time constant are a small grid of *variants*, the best fitted one kept). Signs
+follow ``y = nominal - truth`` so that ``theta`` is ``truth - nominal``.
+
+=====================  ===================================================  ====================
+effect                 regressors (equation: column)                        parameters
+=====================  ===================================================  ====================
+refinement (always)    E: i, di/dt (DC); Ed/Eq: i, di/dt, omega_e i         dR, dL (dLd, dLq)
+back_emf_error         E/Eq: omega;  M: -i (DC) / -3/2 p i_q                dKe, dKt / dPsi
+                       (common: one constant for both; separate; drift:
+                       omega theta_T(t), the magnet heating)
+current_sensor_gain    E: -(R i + L di/dt (+ omega_e L i)); M: +T_e          c = 1 - 1/g
+current_sensor_offset  DC E: -R, M: +Kt;  PMSM Z: 1 (zero sequence)          offset [A]
+inertia_error          M: domega/dt                                          dJ
+viscous_friction       M: omega                                              dB
+coulomb_friction       M: sg(omega) (+ sg(omega) exp(-(omega/w_s)^2))        dT_c (dT_s)
+cogging                M: -cos(k theta_m), -sin(k theta_m), k = N_c, 2 N_c   a_k, b_k
+flux_harmonics         Ed: omega_e sin(6,12 theta_e); Eq: omega_e cos(..);   Psi_d6, Psi_d12,
+                       M: -3/2 p (sin(..) i_d, cos(..) i_q)                  Psi_q6, Psi_q12
+dead_time              E: sign(i) (DC);  Ed/Eq: -dv_dq(sign(i_abc)) (PMSM)   dV
+thermal_resistance     E: i theta_T(t) (theta_T: copper loss through a       dR_end
+                       first-order thermal network, tau on a grid)
+saturation             E: -3 L i^2 di/dt (Eq: -3 Lq i_q^2 di_q/dt,           k_sat
+                       Ed: omega_e Lq i_q^3);  L(i) = L (1 - k i^2)
+=====================  ===================================================  ====================
+
+``tolerance`` says what counts as missing physics rather than a nominal value a few percent
+off (a tuning): a parametric effect smaller than it is kept in the updated model as a
+*refinement* but not reported as an effect.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .equations import Context, _mid
+
+
+class Effect:
+    """Base of the candidates (see the module table)."""
+
+    name = ""
+    key = ""
+    params: tuple = ()
+    signature = ""
+    base = False
+
+    def applicable(self, ctx: Context) -> bool:
+        return True
+
+    def regressors(self, ctx: Context) -> dict:
+        raise NotImplementedError
+
+    def significant(self, th: np.ndarray, sd: np.ndarray, ctx: Context) -> tuple[bool, str]:
+        """Beyond the tuning tolerance? ``(yes, magnitude in words)``."""
+        return True, ""
+
+    def parameters(self, th: np.ndarray, sd: np.ndarray, ctx: Context) -> dict:
+        out = {}
+        for n, v, s in zip(self.params, th, sd):
+            out[n] = float(v)
+            out[n + "_sd"] = float(s)
+        return out
+
+    def apply(self, th: np.ndarray, ctx: Context, upd: dict) -> str:
+        """Write the fitted parameters into the updated model mapping; say what was done."""
+        return "not representable in the rig's machine file (reported only)"
+
+    def tstat(self, th: np.ndarray, sd: np.ndarray) -> float:
+        """Evidence that the effect is there: its largest parameter in standard errors."""
+        return float(np.max(np.abs(th) / np.maximum(sd, 1e-300))) if len(th) else 0.0
+
+    def named(self, th: np.ndarray, sd: np.ndarray, ctx: Context) -> list[tuple[str, dict, str]]:
+        """The vocabulary effects this fit amounts to: ``[(name, parameters, words)]`` (empty
+        when within the tuning tolerance)."""
+        ok, words = self.significant(th, sd, ctx)
+        return [(self.name, self.parameters(th, sd, ctx), words)] if ok else []
+
+    def label(self) -> str:
+        return self.key or self.name
+
+
+def _zeros(ctx, k):
+    return np.zeros((ctx.sig.n, k))
+
+
+def _col(*xs):
+    return np.stack(xs, axis=1)
+
+
+class Refinement(Effect):
+    name = "refinement"
+    key = "refinement"
+    base = True
+    signature = "winding resistance and inductance re-estimated (nominal values a few % off)"
+
+    def applicable(self, ctx):
+        self._params = ("dR", "dL") if ctx.sig.machine == "dc" else ("dR", "dLd", "dLq")
+        return ctx.sig.has_voltage
+
+    @property
+    def params(self):
+        return self._params
+
+    def regressors(self, ctx):
+        a = ctx.a
+        if ctx.sig.machine == "dc":
+            self._params = ("dR", "dL")
+            return {"E": _col(a["i_m"], a["di"])}
+        self._params = ("dR", "dLd", "dLq")
+        we = a["we_int"]
+        return {"Ed": _col(a["id_m"], a["did"], -we * a["iq_m"]),
+                "Eq": _col(a["iq_m"], we * a["id_m"], a["diq"])}
+
+    def apply(self, th, ctx, upd):
+        P = upd["parameters"]
+        if ctx.sig.machine == "dc":
+            P["R"] = max(P["R"] + th[0], 1e-6)
+            P["L"] = max(P["L"] + th[1], 1e-9)
+        else:
+            P["R"] = max(P["R"] + th[0], 1e-6)
+            P["Ld"] = max(P["Ld"] + th[1], 1e-9)
+            P["Lq"] = max(P["Lq"] + th[2], 1e-9)
+        return "R, L re-estimated"
+
+
+class BackEMF(Effect):
+    """Back-EMF / torque-constant error (DC Ke, Kt; PMSM psi_pm), optionally drifting (magnet heating)."""
+
+    name = "back_emf_error"
+    signature = ("voltage residual proportional to speed and torque residual proportional to "
+                 "current; drift variant: growing with the losses (magnet temperature)")
+
+    def __init__(self, mode: str = "common", tau: float | None = None):
+        self.mode = mode
+        self.tau = tau
+        self.key = f"back_emf_error[{mode}{'' if tau is None else f',tau={tau:.3g}s'}]"
+
+    def applicable(self, ctx):
+        self._dc = ctx.sig.machine == "dc"
+        if self.mode == "separate" and not ctx.sig.has_voltage:
+            return False
+        return True
+
+    @property
+    def params(self):
+        if self.mode == "separate":
+            return ("dKe", "dKt") if self._dc else ("dPsi_emf", "dPsi_torque")
+        if self.mode == "drift":
+            return ("dK_end",) if self._dc else ("dPsi_end",)
+        return ("dK",) if self._dc else ("dPsi",)
+
+    def regressors(self, ctx):
+        a = ctx.a
+        self._dc = ctx.sig.machine == "dc"
+        shape = thermal_shape(ctx, self.tau) if self.mode == "drift" else None
+        if self._dc:
+            e, m, eq = a["w_int"], -a["i"], "E"
+        else:
+            p = ctx.P.p
+            e, m, eq = a["we_int"] * _mid(a["s_T"]), -1.5 * p * a["i_q"] * a["s_T"], "Eq"
+        out = {}
+        if self.mode == "separate":
+            out[eq] = _col(e, np.zeros_like(e))
+            out["M"] = _col(np.zeros_like(m), m)
+        else:
+            if shape is not None:
+                e, m = e * _mid(shape), m * shape
+            if ctx.sig.has_voltage:
+                out[eq] = e[:, None]
+            out["M"] = m[:, None]
+        return out
+
+    def _nominal(self, ctx):
+        return (ctx.P.Ke, ctx.P.Kt) if self._dc else (ctx.P.psi_pm, ctx.P.psi_pm)
+
+    def significant(self, th, sd, ctx):
+        ke, kt = self._nominal(ctx)
+        if self.mode == "separate":
+            re, rt = th[0] / ke, th[1] / kt
+            ok = abs(re) > 0.05
+            return ok, f"{'Ke' if self._dc else 'psi_pm (EMF)'} {100 * re:+.1f} %, " \
+                       f"{'Kt' if self._dc else 'psi_pm (torque)'} {100 * rt:+.1f} %"
+        r = th[0] / ke
+        return abs(r) > 0.05, f"{100 * r:+.1f} %" + (" by the end of the run" if self.mode == "drift" else "")
+
+    def _consistent_nominal(self, ctx) -> bool:
+        ke, kt = self._nominal(ctx)
+        return abs(ke / kt - 1.0) < 0.02
+
+    def named(self, th, sd, ctx):
+        """Separate fit: the EMF constant from the voltage, the torque constant from the motion.
+
+        Physically (SI) the two are one constant (DC ``Kt = Ke``; PMSM ``psi_pm`` in both). If
+        the nominal model has them equal, an EMF error moves both, while a torque constant
+        off with the EMF right is the current sensor's gain: ``g = K_emf / K_torque``. If the
+        nominal model has them unequal (seed 002's datasheet: ``Kt/Ke = sqrt 3``) the fit says
+        which of them the recording contradicts.
+        """
+        if self.mode != "separate":
+            return super().named(th, sd, ctx)
+        ke, kt = self._nominal(ctx)
+        kef, ktf = ke + th[0], kt + th[1]
+        re, rt = th[0] / ke, th[1] / kt
+        out = []
+        params = self.parameters(th, sd, ctx)
+        Kn = ("Ke", "Kt") if self._dc else ("psi_pm (back-EMF)", "psi_pm (torque)")
+        if self._consistent_nominal(ctx):
+            if abs(re) > 0.05:
+                out.append((self.name, params, f"{Kn[0]} {100 * re:+.1f} % ({kef:.4g}), {Kn[1]} {100 * rt:+.1f} %"))
+            g = kef / ktf
+            if abs(g - 1.0) > 0.03:
+                out.append(("current_sensor_gain", {"gain": g, "gain_sd": float(np.hypot(sd[0] / ktf, kef * sd[1] / ktf ** 2))},
+                            f"gain {g:.4f}: the torque constant seen through the current sensor is "
+                            f"{ktf:.4g}, the back-EMF constant {kef:.4g}"))
+        elif max(abs(re), abs(rt)) > 0.05:
+            out.append((self.name, params,
+                        f"the nominal {Kn[0]}/{Kn[1]} = {ke / kt:.4f} but the recording gives {kef:.4g} / {ktf:.4g} "
+                        f"= {kef / ktf:.4f}; {Kn[0]} {100 * re:+.1f} %, {Kn[1]} {100 * rt:+.1f} %"))
+        return out
+
+    def parameters(self, th, sd, ctx):
+        out = super().parameters(th, sd, ctx)
+        ke, kt = self._nominal(ctx)
+        if self._dc:
+            if self.mode == "separate":
+                out.update(Ke=ke + th[0], Kt=kt + th[1], Ke_over_Kt=(ke + th[0]) / (kt + th[1]))
+            elif self.mode == "common":
+                out.update(Ke=ke + th[0], Kt=kt + th[0])
+        else:
+            if self.mode == "separate":
+                out.update(psi_pm_emf=ke + th[0], psi_pm_torque=kt + th[1])
+            elif self.mode == "common":
+                out.update(psi_pm=ke + th[0], relative=th[0] / ke)
+            else:
+                alpha = ctx.model.extras.thermal.alpha_pm
+                out.update(relative_end=th[0] / ke, magnet_temperature_rise_K=th[0] / ke / alpha,
+                           tau_s=self.tau)
+        return out
+
+    def apply(self, th, ctx, upd):
+        P = upd["parameters"]
+        if self.mode == "drift":
+            return "a drift: the plant's magnet thermal model carries it (not written)"
+        if self.mode == "separate" and self._consistent_nominal(ctx):
+            ke, kt = self._nominal(ctx)
+            g = (ke + th[0]) / (kt + th[1])
+            upd["sensors"]["current_gain"] = upd["sensors"].get("current_gain", 1.0) * g
+            if self._dc:
+                P["Ke"] = P["Kt"] = P["Ke"] + th[0]
+                return "Ke = Kt from the back-EMF, sensors.current_gain from their ratio"
+            P["psi_pm"] = P["psi_pm"] + th[0]
+            return "psi_pm from the back-EMF, sensors.current_gain from the torque constant"
+        if self._dc:
+            dke, dkt = (th[0], th[1]) if self.mode == "separate" else (th[0], th[0])
+            P["Ke"] = P["Ke"] + dke
+            P["Kt"] = P["Kt"] + dkt
+            return "Ke, Kt"
+        P["psi_pm"] = P["psi_pm"] + th[0]
+        return "psi_pm" + (" (from the back-EMF; the torque estimate is in the parameters)"
+                           if self.mode == "separate" else "")
+
+
+class SensorGain(Effect):
+    name = "current_sensor_gain"
+    key = "current_sensor_gain"
+    params = ("c",)
+    signature = "every current-proportional term off by one factor, back-EMF right: i_meas = g i"
+
+    def regressors(self, ctx):
+        a = ctx.a
+        P = ctx.P
+        out = {}
+        if ctx.sig.machine == "dc":
+            if ctx.sig.has_voltage:
+                out["E"] = -(P.R * a["i_m"] + P.L * a["di"])[:, None]
+            out["M"] = (P.Kt * a["i"])[:, None]
+        else:
+            we = a["we_int"]
+            if ctx.sig.has_voltage:
+                out["Ed"] = -(P.R * a["id_m"] + P.Ld * a["did"] - we * P.Lq * a["iq_m"])[:, None]
+                out["Eq"] = -(P.R * a["iq_m"] + P.Lq * a["diq"] + we * P.Ld * a["id_m"])[:, None]
+            out["M"] = a["T_e"][:, None]
+        return out
+
+    def significant(self, th, sd, ctx):
+        g = 1.0 / (1.0 - th[0])
+        return abs(g - 1.0) > 0.03, f"gain {g:.4f} ({100 * (g - 1):+.1f} %)"
+
+    def parameters(self, th, sd, ctx):
+        g = 1.0 / (1.0 - th[0])
+        return {"gain": g, "gain_sd": float(sd[0]) * g * g}
+
+    def apply(self, th, ctx, upd):
+        upd["sensors"]["current_gain"] = 1.0 / (1.0 - th[0])
+        return "sensors.current_gain"
+
+
+class SensorOffset(Effect):
+    name = "current_sensor_offset"
+    key = "current_sensor_offset"
+    params = ("offset_A",)
+    signature = "constant voltage drop -R o and constant torque Kt o (DC); zero-sequence current (3 phases)"
+
+    def regressors(self, ctx):
+        n = ctx.sig.n
+        one = np.ones(n)
+        if ctx.sig.machine == "dc":
+            out = {"M": (ctx.P.Kt * one)[:, None]}
+            if ctx.sig.has_voltage:
+                out["E"] = (-ctx.P.R * one)[:, None]
+            return out
+        if "Z" not in ctx.eqs:
+            return {}
+        return {"Z": one[:, None]}
+
+    def applicable(self, ctx):
+        return ctx.sig.machine == "dc" or "Z" in ctx.eqs
+
+    def significant(self, th, sd, ctx):
+        I = ctx.spec.rated.I or ctx.spec.rated.I_peak or 1.0
+        return abs(th[0]) > 0.002 * I, f"{th[0] * 1e3:+.1f} mA ({100 * th[0] / I:+.2f} % of rated current)"
+
+    def apply(self, th, ctx, upd):
+        upd["sensors"]["current_offset"] = upd["sensors"].get("current_offset", 0.0) + float(th[0])
+        return "sensors.current_offset"
+
+
+class Inertia(Effect):
+    name = "inertia_error"
+    key = "inertia_error"
+    params = ("dJ",)
+    signature = "torque residual proportional to the acceleration"
+
+    def regressors(self, ctx):
+        return {"M": ctx.a["acc"][:, None]}
+
+    def significant(self, th, sd, ctx):
+        r = th[0] / ctx.P.J
+        return abs(r) > 0.08, f"J {100 * r:+.1f} %"
+
+    def parameters(self, th, sd, ctx):
+        return {"J": ctx.P.J + th[0], "dJ": float(th[0]), "dJ_sd": float(sd[0]), "relative": th[0] / ctx.P.J}
+
+    def apply(self, th, ctx, upd):
+        upd["parameters"]["J"] = max(upd["parameters"]["J"] + th[0], 1e-9)
+        return "J"
+
+
+def _w_ref(ctx):
+    w = ctx.a["w_s"][ctx.eqs["M"].mask]
+    return float(np.sqrt(np.mean(w ** 2))) if len(w) else 1.0
+
+
+class Viscous(Effect):
+    name = "viscous_friction"
+    key = "viscous_friction"
+    params = ("dB",)
+    signature = "torque residual proportional to speed (odd, through zero)"
+
+    def regressors(self, ctx):
+        return {"M": ctx.a["w_s"][:, None]}
+
+    def significant(self, th, sd, ctx):
+        tol = max(0.07 * ctx.P.B, 0.004 * ctx.T_rated / max(_w_ref(ctx), 1.0))
+        return abs(th[0]) > tol, f"B {th[0]:+.3g} N m s/rad ({th[0] * _w_ref(ctx):+.3g} N m at the rms speed)"
+
+    def parameters(self, th, sd, ctx):
+        return {"B": ctx.P.B + th[0], "dB": float(th[0]), "dB_sd": float(sd[0])}
+
+    def apply(self, th, ctx, upd):
+        upd["parameters"]["B"] = max(upd["parameters"]["B"] + th[0], 0.0)
+        return "B"
+
+
+class Coulomb(Effect):
+    name = "coulomb_friction"
+
+    def __init__(self, w_s: float | None = None):
+        self.w_s = w_s
+        self.key = "coulomb_friction" + ("" if w_s is None else f"[stribeck w_s={w_s:g}]")
+        self.params = ("dT_c",) if w_s is None else ("dT_c", "dT_s")
+        self.signature = ("torque residual following the sign of speed, a step at each speed reversal"
+                          + ("; larger near standstill (Stribeck)" if w_s else ""))
+
+    def tstat(self, th, sd):
+        # the Stribeck term must stand on its own, not ride on the Coulomb one
+        t = np.abs(th) / np.maximum(sd, 1e-300)
+        return float(t.min() if self.w_s is not None else t.max())
+
+    def regressors(self, ctx):
+        sg = np.sign(ctx.a["w_s"])
+        if self.w_s is None:
+            return {"M": sg[:, None]}
+        return {"M": _col(sg, sg * np.exp(-(ctx.a["w_s"] / self.w_s) ** 2))}
+
+    def significant(self, th, sd, ctx):
+        Tr = ctx.T_rated
+        peak = th[0] + (th[1] if len(th) > 1 else 0.0)
+        return max(abs(th[0]), abs(peak)) > 0.004 * Tr, f"T_c {th[0]:+.4f} N m ({100 * th[0] / Tr:+.2f} % of rated)"
+
+    def parameters(self, th, sd, ctx):
+        out = super().parameters(th, sd, ctx)
+        out["T_coulomb"] = ctx.P.T_coulomb + th[0]
+        if self.w_s is not None:
+            out.update(T_static=ctx.P.T_coulomb + th[0] + th[1], w_stribeck=self.w_s)
+        return out
+
+    def apply(self, th, ctx, upd):
+        P = upd["parameters"]
+        P["T_coulomb"] = max(P.get("T_coulomb", 0.0) + th[0], 0.0)
+        if ctx.sig.machine == "dc":
+            if self.w_s is not None:
+                P["T_static"] = max(P["T_coulomb"] + th[1], P["T_coulomb"])
+            elif P.get("T_static", 0.0) and P["T_static"] < P["T_coulomb"]:
+                P["T_static"] = P["T_coulomb"]
+            return "T_coulomb" + (", T_static" if self.w_s is not None else "")
+        return "T_coulomb"
+
+
+def cogging_base(ctx) -> int | None:
+    P = ctx.P
+    Ns = getattr(P, "Ns", None)
+    p = getattr(P, "p", 1)
+    if Ns:
+        from drive_core.pmsm_params import cogging_base_order
+        return cogging_base_order(Ns, p)
+    return None
+
+
+class Cogging(Effect):
+    name = "cogging"
+
+    def __init__(self, orders: tuple):
+        self.orders = tuple(int(k) for k in orders)
+        self.key = f"cogging[{','.join(map(str, self.orders))}]"
+        self.params = tuple(x for k in self.orders for x in (f"a{k}", f"b{k}"))
+        self.signature = "torque residual periodic in the mechanical angle at the slot orders, independent of current"
+
+    def regressors(self, ctx):
+        th = ctx.a["theta"]
+        s2 = ctx.a.get("s_T", np.ones(ctx.sig.n)) ** 2
+        cols = []
+        for k in self.orders:
+            cols += [-np.cos(k * th) * s2, -np.sin(k * th) * s2]
+        return {"M": np.stack(cols, axis=1)}
+
+    def amplitudes(self, th):
+        return {k: math.hypot(th[2 * j], th[2 * j + 1]) for j, k in enumerate(self.orders)}
+
+    def significant(self, th, sd, ctx):
+        amps = self.amplitudes(th)
+        peak = max(amps.values())
+        return peak > 0.002 * ctx.T_rated, ", ".join(f"order {k}: {a:.4f} N m" for k, a in amps.items())
+
+    def parameters(self, th, sd, ctx):
+        amps = self.amplitudes(th)
+        k0 = max(amps, key=amps.get)
+        out = {"order": k0, "amplitude_Nm": amps[k0],
+               "orders": {str(k): {"a": float(th[2 * j]), "b": float(th[2 * j + 1]), "amplitude_Nm": amps[k]}
+                          for j, k in enumerate(self.orders)},
+               "amplitude_sd": float(np.max(sd))}
+        return out
+
+    def apply(self, th, ctx, upd):
+        base = cogging_base(ctx)
+        if ctx.sig.machine != "pmsm" or base is None:
+            return "the DC plant has no cogging model (reported only)"
+        cog = upd.setdefault("extras", {}).setdefault("cogging", {})
+        for j, k in enumerate(self.orders):
+            nu = k // base
+            if k % base == 0 and 1 <= nu <= 3:
+                cog[f"a{nu}"] = cog.get(f"a{nu}", 0.0) + float(th[2 * j])
+                cog[f"b{nu}"] = cog.get(f"b{nu}", 0.0) + float(th[2 * j + 1])
+        return "extras.cogging"
+
+
+class FluxHarmonics(Effect):
+    name = "flux_harmonics"
+    key = "flux_harmonics"
+    params = ("Psi_d6", "Psi_d12", "Psi_q6", "Psi_q12")
+    signature = ("back-EMF periodic in the electrical angle at orders 6 and 12 (rotor frame), "
+                 "torque ripple at the same orders proportional to current")
+
+    def applicable(self, ctx):
+        return ctx.sig.machine == "pmsm"
+
+    def regressors(self, ctx):
+        a = ctx.a
+        p = ctx.P.p
+        the, thm, we = a["the"], a["the_mid"], a["we_int"]
+        s, sm = a["s_T"], _mid(a["s_T"])
+        z = np.zeros(ctx.sig.n)
+        out = {}
+        if ctx.sig.has_voltage:
+            out["Ed"] = _col(we * sm * np.sin(6 * thm), we * sm * np.sin(12 * thm), z, z)
+            out["Eq"] = _col(z, z, we * sm * np.cos(6 * thm), we * sm * np.cos(12 * thm))
+        k = -1.5 * p * s
+        out["M"] = _col(k * np.sin(6 * the) * a["i_d"], k * np.sin(12 * the) * a["i_d"],
+                        k * np.cos(6 * the) * a["i_q"], k * np.cos(12 * the) * a["i_q"])
+        return out
+
+    def significant(self, th, sd, ctx):
+        r = np.max(np.abs(th)) / ctx.P.psi_pm
+        return r > 0.003, ", ".join(f"{n} {v * 1e3:+.2f} mV s" for n, v in zip(self.params, th))
+
+    def apply(self, th, ctx, upd):
+        fe = upd.setdefault("extras", {}).setdefault("flux_emf", {})
+        for n, v in zip(self.params, th):
+            fe[n] = fe.get(n, 0.0) + float(v)
+        return "extras.flux_emf"
+
+
+def dq_deadtime_unit(ctx):
+    """Rotor-frame voltage error of a unit per-leg error ``-sign(i_x)`` (zero sequence removed)."""
+    from .signals import clarke, park
+    i = ctx.sig.i_abc
+    e = -np.sign(i)
+    al, be = clarke(e[:, 0], e[:, 1], e[:, 2])
+    return park(ctx.a["the_mid"], al, be)
+
+
+class DeadTime(Effect):
+    name = "dead_time"
+    key = "dead_time"
+    params = ("dV",)
+    signature = "voltage error following the sign of the current (dead time, device or brush drop)"
+
+    def applicable(self, ctx):
+        if ctx.sig.v_source != "command":
+            return False
+        return ctx.sig.machine == "dc" or ctx.sig.i_abc is not None
+
+    def regressors(self, ctx):
+        if ctx.sig.machine == "dc":
+            return {"E": ctx.a["sgi"][:, None]}
+        ud, uq = dq_deadtime_unit(ctx)
+        return {"Ed": -ud[:, None], "Eq": -uq[:, None]}
+
+    def _td(self, dv, ctx):
+        c = ctx.spec.converter
+        return dv / ((2.0 if ctx.sig.machine == "dc" else 1.0) * c.f_pwm * c.V_dc)
+
+    def significant(self, th, sd, ctx):
+        return th[0] > 0.0005 * ctx.spec.converter.V_dc, f"{th[0]:.2f} V ({self._td(th[0], ctx) * 1e6:.2f} us)"
+
+    def parameters(self, th, sd, ctx):
+        return {"dV_V": float(th[0]), "dV_sd": float(sd[0]), "dead_time_s": self._td(th[0], ctx),
+                "note": "dead time and device drop give the same average error; reported as dead time"}
+
+    def apply(self, th, ctx, upd):
+        upd["converter"]["dead_time"] = upd["converter"].get("dead_time", 0.0) + max(self._td(th[0], ctx), 0.0)
+        return "converter.dead_time"
+
+
+def thermal_shape(ctx, tau: float) -> np.ndarray:
+    """Normalised temperature rise of a first-order thermal network driven by the copper loss.
+
+    ``tau dx/dt = P_cu(t)/mean(P_cu) - x``, ``x(0) = 0``, scaled to ``x(t_end) = 1``
+    (``tau = inf``: the accumulated loss).
+    """
+    a = ctx.a
+    sq = a["i"] ** 2 if ctx.sig.machine == "dc" else a["i_d"] ** 2 + a["i_q"] ** 2
+    u = sq / max(np.mean(sq), 1e-12)
+    dt = ctx.sig.dt
+    if tau is None or not math.isfinite(tau):
+        x = np.cumsum(u) * dt
+    else:
+        from scipy.signal import lfilter
+        b = 1.0 - math.exp(-dt / tau)
+        x = lfilter([b], [1.0, -(1.0 - b)], u)
+    return x / max(x[-1], 1e-12)
+
+
+class ThermalResistance(Effect):
+    name = "thermal_resistance"
+
+    def __init__(self, tau: float):
+        self.tau = tau
+        self.key = f"thermal_resistance[tau={tau:.3g}s]"
+        self.params = ("dR_end",)
+        self.signature = "resistive voltage residual growing over the run with the accumulated copper loss"
+
+    def applicable(self, ctx):
+        return ctx.sig.has_voltage
+
+    def regressors(self, ctx):
+        x = _mid(thermal_shape(ctx, self.tau))
+        a = ctx.a
+        if ctx.sig.machine == "dc":
+            return {"E": (a["i_m"] * x)[:, None]}
+        return {"Ed": (a["id_m"] * x)[:, None], "Eq": (a["iq_m"] * x)[:, None]}
+
+    def _dT(self, th, ctx):
+        alpha = ctx.model.extras.thermal.alpha_cu if ctx.model.extras is not None else 3.93e-3
+        return th[0] / (alpha * ctx.P.R)
+
+    def significant(self, th, sd, ctx):
+        dT = self._dT(th, ctx)
+        return dT > 8.0, f"R +{100 * th[0] / ctx.P.R:.1f} % by the end, a winding temperature rise of {dT:.0f} K"
+
+    def parameters(self, th, sd, ctx):
+        return {"dR_end_ohm": float(th[0]), "dR_end_sd": float(sd[0]),
+                "temperature_rise_K": self._dT(th, ctx), "tau_s": self.tau}
+
+
+class Saturation(Effect):
+    name = "saturation"
+    key = "saturation"
+    params = ("k_sat",)
+    signature = "inductance falling with current: voltage residual ~ i^2 di/dt"
+
+    def applicable(self, ctx):
+        return ctx.sig.has_voltage
+
+    def regressors(self, ctx):
+        a = ctx.a
+        if ctx.sig.machine == "dc":
+            return {"E": (-3.0 * ctx.P.L * a["i_m"] ** 2 * a["di"])[:, None]}
+        Lq = ctx.P.Lq
+        return {"Ed": (a["we_int"] * Lq * a["iq_m"] ** 3)[:, None],
+                "Eq": (-3.0 * Lq * a["iq_m"] ** 2 * a["diq"])[:, None]}
+
+    def significant(self, th, sd, ctx):
+        i = ctx.a["i"] if ctx.sig.machine == "dc" else ctx.a["i_q"]
+        imax = float(np.percentile(np.abs(i), 99))
+        drop = th[0] * imax ** 2
+        return drop > 0.03, f"L falls by {100 * drop:.1f} % at {imax:.2f} A"
+
+    def parameters(self, th, sd, ctx):
+        return {"k_sat_per_A2": float(th[0]), "k_sat_sd": float(sd[0])}
+
+
+def candidates(ctx: Context) -> list[Effect]:
+    """Every applicable candidate variant for this recording."""
+    T = max(ctx.sig.t[-1], 1e-3)
+    out: list[Effect] = [BackEMF("common"), BackEMF("separate"), SensorGain(), SensorOffset(),
+                         Inertia(), Viscous(), Coulomb(), Coulomb(5.0), Coulomb(15.0),
+                         DeadTime(), Saturation(), FluxHarmonics()]
+    out += [ThermalResistance(tau) for tau in (0.3 * T, 3 * T, float("inf"))]
+    if ctx.sig.machine == "pmsm":
+        out += [BackEMF("drift", tau) for tau in (0.3 * T, float("inf"))]
+    base = cogging_base(ctx)
+    if base:
+        out += [Cogging((base,)), Cogging((base, 2 * base))]
+    else:
+        from .locate import order_spectrum
+        eq = ctx.eqs["M"]
+        orders, amp = order_spectrum(eq.yf, ctx.a["theta"], ctx.a["w_s"], eq.mask, 120,
+                                     max(1, int(1.0 / (5.0 * eq.f_cut * ctx.sig.dt))))
+        if len(amp):
+            k = int(orders[int(np.argmax(amp[2:])) + 2])
+            out += [Cogging((k,))]
+    return [e for e in out if e.applicable(ctx) and e.regressors(ctx)]

@@ -1,0 +1,216 @@
+"""Least-squares fitting of candidate effects and their selection on held-out data.
+
+The recording is cut into ``N_BLOCKS`` contiguous blocks; the even ones are for fitting, the
+odd ones are held out. Every candidate is fitted by weighted linear least squares on the
+state-variable-filtered equations (:mod:`drive_diagnosis.equations`), stacked with weights
+``1/sigma_eq`` (the refined nominal residual's rms per equation), so volts and newton-metres
+compare. The score of a model on held-out data is the Gaussian log-likelihood
+``L = sum_eq n_eff/2 log(SSE_eq / n)``; ``n_eff = n min(1, 2 f_cut dt)`` counts the
+independent samples left by the filter. Greedy forward selection adds, while it pays, the
+candidate with the largest ``L_before - L_after - PENALTY k`` (``k`` parameters) whose fitted
+amplitude is also ``T_MIN`` standard errors from zero. A recording with nothing missing ends
+after the refinement of R and L: the answer "nothing missing".
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .effects import Effect, Refinement
+from .equations import Context
+
+N_BLOCKS = 8
+PENALTY = 4.0       # log-likelihood units per added parameter
+T_MIN = 2.0         # fitted amplitude in standard errors (the held-out gain is the main test)
+MAX_EFFECTS = 6
+
+
+@dataclass
+class Design:
+    """Filtered regressors of one candidate, per equation."""
+
+    effect: Effect
+    cols: dict            # eq name -> (n, k) filtered
+    raw: dict             # eq name -> (n, k) unfiltered
+    k: int
+
+
+def design(effect: Effect, ctx: Context) -> Design:
+    raw = effect.regressors(ctx)
+    cols = {}
+    k = 0
+    for name, X in raw.items():
+        if name not in ctx.eqs:
+            continue
+        cols[name] = ctx.eqs[name].filt(X, ctx.sig.dt)
+        k = X.shape[1]
+    return Design(effect, cols, {n: X for n, X in raw.items() if n in ctx.eqs}, k)
+
+
+@dataclass
+class Fit:
+    designs: list
+    theta: list                 # per design
+    sd: list
+    resid: dict                 # eq -> filtered residual (all samples)
+    score_held: float
+    sse_held: dict = field(default_factory=dict)
+
+
+def block_masks(n: int, n_blocks: int = N_BLOCKS):
+    idx = np.arange(n) * n_blocks // n
+    train = idx % 2 == 0
+    return train, ~train
+
+
+class Selector:
+    """Fits and scores candidate sets on one context."""
+
+    def __init__(self, ctx: Context):
+        self.ctx = ctx
+        n = ctx.sig.n
+        self.train, self.held = block_masks(n)
+        self.eq_names = list(ctx.eqs)
+        dt = ctx.sig.dt
+        # the filtered equations are band-limited to f_cut: fitting every q-th sample (q dt <=
+        # 1/(5 f_cut)) loses nothing and saves q times the work
+        self.stride = {}
+        self.neff = {}
+        for e in self.eq_names:
+            q = max(1, int(1.0 / (5.0 * ctx.eqs[e].f_cut * dt)))
+            s = np.zeros(n, bool)
+            s[::q] = True
+            self.stride[e] = s
+            self.neff[e] = min(1.0, 2.0 * ctx.eqs[e].f_cut * dt * q)
+        base = Refinement()
+        self.base = [design(base, ctx)] if base.applicable(ctx) else []
+        self.w = {e: 1.0 for e in self.eq_names}
+        f0 = self.fit(self.base, mask=self.train)
+        for e in self.eq_names:
+            m = ctx.eqs[e].mask & self.train
+            r = f0.resid[e][m]
+            self.w[e] = 1.0 / max(float(np.sqrt(np.mean(r ** 2))) if len(r) else 1.0, 1e-12)
+
+    def fit(self, designs: list, mask=None) -> Fit:
+        ctx = self.ctx
+        mask = self.train if mask is None else mask
+        ks = [d.k for d in designs]
+        K = sum(ks)
+        rows_X, rows_y = [], []
+        for e in self.eq_names:
+            eq = ctx.eqs[e]
+            m = eq.mask & mask & self.stride[e]
+            X = np.zeros((int(m.sum()), K))
+            j = 0
+            for d in designs:
+                if e in d.cols:
+                    X[:, j:j + d.k] = d.cols[e][m]
+                j += d.k
+            rows_X.append(X * self.w[e])
+            rows_y.append(eq.yf[m] * self.w[e])
+        X = np.concatenate(rows_X) if rows_X else np.zeros((0, K))
+        y = np.concatenate(rows_y) if rows_y else np.zeros(0)
+        if K:
+            scale = np.sqrt((X ** 2).sum(axis=0))
+            scale[scale == 0] = 1.0
+            theta_s, *_ = np.linalg.lstsq(X / scale, y, rcond=1e-10)
+            theta = theta_s / scale
+            r = y - X @ theta
+            dof = max(len(y) - K, 1)
+            nf = np.mean([self.neff[e] for e in self.eq_names])
+            s2 = float(r @ r) / dof / max(nf, 1e-6)
+            try:
+                cov = np.linalg.pinv((X / scale).T @ (X / scale)) * s2
+                sd = np.sqrt(np.clip(np.diag(cov), 0, None)) / scale
+                sd[sd <= 0] = np.inf
+            except np.linalg.LinAlgError:
+                sd = np.full(K, np.inf)
+        else:
+            theta = np.zeros(0)
+            sd = np.zeros(0)
+        thetas, sds = [], []
+        j = 0
+        for d in designs:
+            thetas.append(theta[j:j + d.k])
+            sds.append(sd[j:j + d.k])
+            j += d.k
+        resid = {}
+        for e in self.eq_names:
+            r = ctx.eqs[e].yf.copy()
+            for d, th in zip(designs, thetas):
+                if e in d.cols:
+                    r -= d.cols[e] @ th
+            resid[e] = r
+        score, sse = self._score(resid, self.held)
+        return Fit(designs, thetas, sds, resid, score, sse)
+
+    def _score(self, resid: dict, mask) -> tuple[float, dict]:
+        L = 0.0
+        sse = {}
+        for e in self.eq_names:
+            m = self.ctx.eqs[e].mask & mask & self.stride[e]
+            n = int(m.sum())
+            if n == 0:
+                continue
+            s = float(np.mean(resid[e][m] ** 2))
+            sse[e] = s
+            L += 0.5 * n * self.neff[e] * np.log(max(s, 1e-300))
+        return L, sse
+
+    def select(self, cands: list[Effect], log: list | None = None):
+        """Greedy forward selection; returns (final Fit on all data, ranked candidate table)."""
+        ctx = self.ctx
+        designs = [design(c, ctx) for c in cands]
+        designs = [d for d in designs if d.k > 0 and d.cols]
+        chosen = list(self.base)
+        current = self.fit(chosen)
+        table = {}
+        used_names: set = set()
+        for _ in range(MAX_EFFECTS):
+            best = None
+            for d in designs:
+                if d.effect.name in used_names:
+                    continue
+                f = self.fit(chosen + [d])
+                gain = current.score_held - f.score_held
+                th, sd = f.theta[-1], f.sd[-1]
+                tstat = d.effect.tstat(th, sd)
+                net = gain - PENALTY * d.k
+                row = table.get(d.effect.key)
+                if row is None or row["step"] < len(chosen):
+                    table[d.effect.key] = {"effect": d.effect, "gain": gain, "net": net, "tstat": tstat,
+                                           "k": d.k, "step": len(chosen), "improvement": _improv(current, f)}
+                if net > 0 and tstat > T_MIN and (best is None or net > best[0]):
+                    best = (net, d, f)
+            if best is None:
+                break
+            _, d, f = best
+            chosen.append(d)
+            used_names.add(d.effect.name)
+            table[d.effect.key]["selected"] = True
+            if log is not None:
+                log.append(f"selected {d.effect.key}: log-likelihood gain {best[0] + PENALTY * d.k:.1f} "
+                           f"on held-out data ({d.k} parameter(s))")
+            current = f
+        final = self.fit(chosen, mask=np.ones(ctx.sig.n, bool))
+        held_fit = current
+        return final, held_fit, chosen, table
+
+
+def _improv(before: Fit, after: Fit) -> float:
+    """Held-out rms ratio before/after in the equation that improved most."""
+    best = 1.0
+    for e, s in after.sse_held.items():
+        b = before.sse_held.get(e)
+        if b and s > 0:
+            best = max(best, float(np.sqrt(b / s)))
+    return best
+
+
+def drop_one_improvement(sel: Selector, chosen: list, i: int) -> float:
+    """Held-out rms ratio of the model without ``chosen[i]`` to the full model."""
+    full = sel.fit(chosen)
+    without = sel.fit(chosen[:i] + chosen[i + 1:])
+    return _improv(without, full)

@@ -1,0 +1,342 @@
+"""Recording -> validated signals on one uniform time grid, and the nominal model.
+
+Input is a rosbag2/MCAP recording or a CSV with its sidecar (``shared/design/rig-contract.md``,
+"CSV recordings"), read by :mod:`drive_rig.bagio`. The diagnosis needs, on the sample grid
+``t_k = t_0 + k dt`` of the phase currents:
+
+* currents: DC ``ia``; PMSM ``ia, ib, ic`` (or ``id, iq`` columns), turned into the rotor
+  frame with ``theta_e = p theta_m`` (amplitude-invariant Park, d axis on the magnet, the
+  encoder zero aligned with it as in the rig);
+* motion: the unwrapped angle ``theta_m`` (preferred: every speed and acceleration is a
+  difference of it) or, failing that, the speed ``omega_m``;
+* voltages, optional: the references ``va_ref..`` (passed through the *nominal* converter
+  model, so that a converter effect such as dead time is left in the residual) or the
+  applied voltages ``va..`` (period averages stamped at the end of their period);
+* the load-machine torque command (through the nominal load lag) — absent means zero load,
+  said in a note.
+
+Checks (each a :class:`~drive_core.errors.RigError` that names the problem): missing
+signals, too short (< 0.2 s or < 400 samples), non-uniform sampling (a gap longer than 1.5
+median periods), NaN/inf in a used signal beyond 0.5 % of the samples (isolated ones are
+interpolated, with a note). Signals on another time base (mixed rates) are interpolated
+linearly onto the current grid, with a note; a signal sampled more than 20 times slower than
+the currents is refused.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from drive_core.errors import RigError
+from drive_core.machines import MachineSpec, load_machine
+
+USED_TOPICS = ("phase_currents", "phase_voltages", "voltage_command", "shaft", "load_torque_command",
+               "temperature_stator", "temperature_rotor", "description")
+MIN_DURATION = 0.2
+MIN_SAMPLES = 400
+
+
+@dataclass
+class NominalModel:
+    """The nominal model the diagnosis compares against.
+
+    Attributes
+    ----------
+    spec : MachineSpec
+        Machine, converter, sensors and load machine (the machine YAML the rig loads).
+    extras : PMSMExtras or None
+        PMSM non-ideal parts the nominal model already carries (flux harmonics, cogging,
+        iron loss), from the recording's description (the plant's ``harmonics``/``cogging``
+        switches applied to :func:`drive_core.pmsm_params.grcar_pmac_extras`).
+    source : str
+        Where the model came from (for the report).
+    """
+
+    spec: MachineSpec
+    extras: object = None
+    source: str = ""
+
+    @property
+    def machine(self) -> str:
+        return self.spec.machine
+
+
+@dataclass
+class DriveSignals:
+    """Validated, uniformly sampled signals of one recording (SI units).
+
+    Arrays have ``n`` samples at ``t``; ``None`` marks what was not recorded.
+    """
+
+    machine: str
+    t: np.ndarray
+    dt: float
+    theta_m: np.ndarray          # [rad], unwrapped (integrated from omega_m if only speed)
+    omega_m: np.ndarray          # [rad/s] (recorded, or from theta_m)
+    position_measured: bool
+    i_a: np.ndarray | None = None        # DC armature current [A]
+    i_abc: np.ndarray | None = None      # (n, 3) phase currents [A]
+    i_d: np.ndarray | None = None
+    i_q: np.ndarray | None = None
+    v: np.ndarray | None = None          # DC: voltage applied over [t_k, t_k+1] [V]
+    v_d: np.ndarray | None = None        # PMSM: over [t_k, t_k+1], rotor frame [V]
+    v_q: np.ndarray | None = None
+    v_source: str = "none"               # "command" | "applied" | "none"
+    T_L: np.ndarray | None = None        # load torque at t_k through the nominal lag [N m]
+    temp_stator: np.ndarray | None = None
+    temp_rotor: np.ndarray | None = None
+    notes: list = field(default_factory=list)
+    source: str = ""
+
+    @property
+    def n(self) -> int:
+        return len(self.t)
+
+    @property
+    def has_voltage(self) -> bool:
+        return self.v_source != "none"
+
+
+def load_recording(path: str | Path):
+    """Read a bag directory / ``.mcap`` or a ``.csv`` (with sidecar) into a Recording."""
+    from drive_rig.bagio import read_bag, read_csv
+
+    p = Path(path)
+    if not p.exists():
+        raise RigError(f"recording {p} does not exist")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        if p.suffix.lower() == ".csv":
+            return read_csv(p)
+        # only what the diagnosis uses (decoding every topic of a long run costs seconds)
+        return read_bag(p, topics=USED_TOPICS)
+
+
+def nominal_model(rec, model_file: str | Path | None = None) -> NominalModel:
+    """The nominal model: ``model_file`` if given, else the recording's own description.
+
+    Raises
+    ------
+    RigError
+        Neither a model file nor a machine in the recording's description/sidecar.
+    """
+    from drive_core.pmsm_params import CoggingParams, FluxHarmonics, grcar_pmac_extras
+
+    desc = rec.description if isinstance(rec.description, dict) else {}
+    if model_file is not None:
+        spec = load_machine(Path(model_file))
+        source = f"model file {model_file}"
+        extras_map = None
+        mf = Path(model_file)
+        side = mf.with_name(mf.stem + ".extras.yaml")
+        if side.exists():
+            import yaml
+            extras_map = yaml.safe_load(side.read_text())
+    else:
+        spec = rec.machine
+        if spec is None:
+            raise RigError(f"{rec.path}: the recording names no machine (no description in the bag, "
+                           f"no sidecar); give the nominal model with --model FILE")
+        source = f"the recording's {'sidecar' if rec.source == 'csv' else 'description'}"
+        extras_map = None
+    extras = None
+    if spec.machine == "pmsm":
+        from drive_core.pmsm_params import PMSMExtras
+        if extras_map is not None:
+            extras = PMSMExtras.from_mapping(extras_map, "model extras")
+        else:
+            plant_cfg = (desc.get("nodes", {}).get("plant", {}) or {}).get("parameters", {}) or {}
+            extras = grcar_pmac_extras()
+            if not plant_cfg.get("harmonics", False):
+                extras = extras.replace(flux=FluxHarmonics())
+            if not plant_cfg.get("cogging", False):
+                extras = extras.replace(cogging=CoggingParams())
+    return NominalModel(spec=spec, extras=extras, source=source)
+
+
+def _col(rec, name: str):
+    """``(t, values)`` of a contract column, or None when absent or all-NaN."""
+    try:
+        t, x = rec.column(name)
+    except Exception:
+        return None
+    x = np.asarray(x, dtype=float)
+    if len(x) == 0 or not np.isfinite(x).any():
+        return None
+    return np.asarray(t, dtype=float), x
+
+
+def _on_grid(name: str, tx, t: np.ndarray, notes: list, required: bool = True) -> np.ndarray:
+    ts, x = tx
+    bad = ~np.isfinite(x)
+    if bad.any():
+        frac = bad.mean()
+        if frac > 0.005 or bad.sum() > 50:
+            raise RigError(f"signal {name}: {bad.sum()} of {len(x)} samples are NaN/inf "
+                           f"({100 * frac:.1f} %, first at t = {ts[np.argmax(bad)]:.6f} s); "
+                           f"too many to interpolate")
+        notes.append(f"{name}: {int(bad.sum())} NaN/inf sample(s) interpolated")
+        x = np.interp(ts, ts[~bad], x[~bad])
+    if len(ts) == len(t) and np.allclose(ts, t, atol=1e-9, rtol=0):
+        return x
+    if len(ts) < 2:
+        raise RigError(f"signal {name}: only {len(ts)} sample(s)")
+    ratio = (t[-1] - t[0]) / max(len(t) - 1, 1) / max((ts[-1] - ts[0]) / (len(ts) - 1), 1e-12)
+    if ratio < 1.0 / 20.0:
+        raise RigError(f"signal {name} is sampled {1 / ratio:.0f} x slower than the currents; "
+                       f"too slow to interpolate onto their grid")
+    if ts[0] > t[0] + 2 * (t[1] - t[0]) or ts[-1] < t[-1] - 2 * (t[1] - t[0]):
+        notes.append(f"{name}: covers {ts[0]:.4f}..{ts[-1]:.4f} s only, held at the ends")
+    notes.append(f"{name}: on its own time base ({len(ts)} samples), interpolated onto the "
+                 f"current grid (mixed rates)")
+    return np.interp(t, ts, x)
+
+
+def _check_grid(t: np.ndarray, where: str) -> float:
+    if len(t) < MIN_SAMPLES:
+        raise RigError(f"{where}: too short for a diagnosis: {len(t)} samples "
+                       f"(need >= {MIN_SAMPLES} and >= {MIN_DURATION} s)")
+    d = np.diff(t)
+    if not (d > 0).all():
+        k = int(np.argmax(d <= 0))
+        raise RigError(f"{where}: time not strictly increasing at t = {t[k + 1]:.6f} s")
+    dt = float(np.median(d))
+    if t[-1] - t[0] < MIN_DURATION:
+        raise RigError(f"{where}: too short for a diagnosis: {t[-1] - t[0]:.3f} s "
+                       f"(need >= {MIN_DURATION} s)")
+    gaps = np.nonzero(d > 1.5 * dt)[0]
+    if len(gaps):
+        k = gaps[0]
+        raise RigError(f"{where}: gap in the recording: {d[k] * 1e3:.3f} ms between t = {t[k]:.6f} "
+                       f"and {t[k + 1]:.6f} s (period {dt * 1e3:.3f} ms; {len(gaps)} gap(s)); "
+                       f"cut the recording at the gap or resample it")
+    if np.abs(d - dt).max() > 0.01 * dt:
+        raise RigError(f"{where}: irregular sampling (period varies by "
+                       f"{np.abs(d - dt).max() / dt * 100:.1f} %); resample it uniformly first")
+    return dt
+
+
+def park(theta_e, x_alpha, x_beta):
+    """Rotor-frame components of a stationary-frame vector at ``theta_e`` (rotation by -theta_e)."""
+    c, s = np.cos(theta_e), np.sin(theta_e)
+    return c * x_alpha + s * x_beta, -s * x_alpha + c * x_beta
+
+
+def clarke(a, b, c):
+    """Amplitude-invariant Clarke transform (zero sequence dropped)."""
+    alpha = (2.0 * a - b - c) / 3.0
+    beta = (b - c) / math.sqrt(3.0)
+    return alpha, beta
+
+
+def prepare(rec, model: NominalModel) -> DriveSignals:
+    """Turn a Recording into :class:`DriveSignals` for ``model``'s machine (all checks here)."""
+    spec = model.spec
+    kind = spec.machine
+    where = f"recording {rec.path}"
+    notes: list[str] = []
+    if kind not in ("dc", "pmsm"):
+        raise RigError(f"{where}: diagnosis of a {kind!r} machine is not implemented yet "
+                       f"(dc and pmsm are); see docs/diagnosis.md")
+    ia = _col(rec, "ia")
+    if ia is None and not (kind == "pmsm" and _col(rec, "iq") is not None):
+        raise RigError(f"{where}: missing signal: phase current ia (topic /rig/plant/phase_currents "
+                       f"or CSV column ia); the diagnosis needs the measured current")
+    base = ia if ia is not None else _col(rec, "iq")
+    t = base[0]
+    dt = _check_grid(t, where)
+    th = _col(rec, "theta_m")
+    om = _col(rec, "omega_m")
+    if th is None and om is None:
+        raise RigError(f"{where}: missing signal: shaft position theta_m or speed omega_m "
+                       f"(topic /rig/plant/shaft); the mechanical comparison needs the motion")
+    if th is not None:
+        theta = _on_grid("theta_m", th, t, notes)
+        omega = _on_grid("omega_m", om, t, notes) if om is not None else np.gradient(theta, dt)
+        pos = True
+    else:
+        omega = _on_grid("omega_m", om, t, notes)
+        theta = np.concatenate([[0.0], np.cumsum(0.5 * (omega[1:] + omega[:-1]) * dt)])
+        pos = False
+        notes.append("no shaft position recorded: angle integrated from the speed (order "
+                     "spectra against angle are approximate)")
+    sig = DriveSignals(machine=kind, t=t - t[0], dt=dt, theta_m=theta, omega_m=omega,
+                       position_measured=pos, notes=notes, source=str(rec.path))
+    n = len(t)
+    # load torque: command through the nominal load machine's lag (exact per period)
+    tl = _col(rec, "torque_load_cmd")
+    if tl is not None:
+        cmd = np.clip(_on_grid("torque_load_cmd", tl, t, notes), -spec.load.T_max, spec.load.T_max)
+        a = math.exp(-dt / spec.load.tau)
+        T_L = np.empty(n)
+        T_L[0] = 0.0
+        for k in range(n - 1):
+            T_L[k + 1] = cmd[k] + (T_L[k] - cmd[k]) * a
+        sig.T_L = T_L
+    else:
+        sig.T_L = np.zeros(n)
+        notes.append("no load-torque command recorded: zero load assumed")
+    for col, attr in (("temp_stator", "temp_stator"), ("temp_rotor", "temp_rotor")):
+        c = _col(rec, col)
+        if c is not None:
+            setattr(sig, attr, _on_grid(col, c, t, notes))
+    if kind == "dc":
+        sig.i_a = _on_grid("ia", ia, t, notes)
+        ref = _col(rec, "va_ref")
+        app = _col(rec, "va")
+        if ref is not None:
+            from drive_plant.converter import HBridgeConverter
+            conv = HBridgeConverter(spec.converter)
+            vr = _on_grid("va_ref", ref, t, notes)
+            sig.v = np.array([conv.applied_voltage(float(vr[k]), float(sig.i_a[k])) for k in range(n)])
+            sig.v_source = "command"
+        elif app is not None:
+            va = _on_grid("va", app, t, notes)
+            sig.v = np.concatenate([va[1:], va[-1:]])   # stamped at the end of its period
+            sig.v_source = "applied"
+    else:
+        p = spec.parameters.p
+        the = p * theta
+        if ia is not None:
+            ib, ic = _col(rec, "ib"), _col(rec, "ic")
+            if ib is None or ic is None:
+                raise RigError(f"{where}: missing signal: phase currents ib and ic (a PMSM recording "
+                               f"needs all three, or id/iq columns)")
+            iabc = np.stack([_on_grid("ia", ia, t, notes), _on_grid("ib", ib, t, notes),
+                             _on_grid("ic", ic, t, notes)], axis=1)
+            sig.i_abc = iabc
+            al, be = clarke(iabc[:, 0], iabc[:, 1], iabc[:, 2])
+            sig.i_d, sig.i_q = park(the, al, be)
+        else:
+            idc = _col(rec, "id")
+            if idc is None:
+                raise RigError(f"{where}: missing signal: id (with iq)")
+            sig.i_d = _on_grid("id", idc, t, notes)
+            sig.i_q = _on_grid("iq", _col(rec, "iq"), t, notes)
+        refs = [_col(rec, c) for c in ("va_ref", "vb_ref", "vc_ref")]
+        apps = [_col(rec, c) for c in ("va", "vb", "vc")]
+        # the encoder reads below the true angle by half a count on average
+        half = math.pi / spec.sensors.encoder_cpr
+        the_mid = p * (0.5 * (theta + np.concatenate([theta[1:], theta[-1:] + omega[-1:] * dt])) + half)
+        if all(r is not None for r in refs):
+            from drive_plant.im_plant import ThreePhaseInverter
+            inv = ThreePhaseInverter(spec.converter)
+            vr = np.stack([_on_grid(c, r, t, notes) for c, r in zip(("va_ref", "vb_ref", "vc_ref"), refs)], 1)
+            iab = sig.i_abc if sig.i_abc is not None else np.zeros((n, 3))
+            vab = np.array([inv.applied_vector(tuple(vr[k]), tuple(iab[k])) for k in range(n)])
+            sig.v_d, sig.v_q = park(the_mid, vab[:, 0], vab[:, 1])
+            sig.v_source = "command"
+        elif all(a is not None for a in apps):
+            va = np.stack([_on_grid(c, r, t, notes) for c, r in zip(("va", "vb", "vc"), apps)], 1)
+            va = np.concatenate([va[1:], va[-1:]])
+            al, be = clarke(va[:, 0], va[:, 1], va[:, 2])
+            sig.v_d, sig.v_q = park(the_mid, al, be)
+            sig.v_source = "applied"
+    if not sig.has_voltage:
+        notes.append("no voltages recorded (current-controlled drive): mechanical path only")
+    return sig

@@ -1,0 +1,18 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>drive_diagnosis</name>
+  <version>0.1.0</version>
+  <description>Model-discrepancy diagnosis of drive recordings (pure Python, no rclpy).</description>
+  <maintainer email="rig@example.org">Drive rig developers</maintainer>
+  <license>Apache-2.0</license>
+  <exec_depend>drive_core</exec_depend>
+  <exec_depend>drive_plant</exec_depend>
+  <exec_depend>drive_rig</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

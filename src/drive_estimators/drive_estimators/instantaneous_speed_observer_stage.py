@@ -1,0 +1,64 @@
+"""Lockstep stage of the instantaneous speed observer: current + encoder angle -> speed every period.
+
+The observer (seed 001 eqs. (9.41)-(9.47)) runs every control period ``T2 = dt`` and reads
+the encoder angle (``shaft.position``) only every ``T1 = K dt``. It takes the measured
+armature current (or, with ``use_current_reference``, the controller's current reference
+of the previous period, as the seed's eq. (9.35) assumes). Output ``speed_estimate``:
+x = observed speed [rad/s], y = its disturbance estimate [N m], z = the model inertia [kg m^2].
+"""
+
+from __future__ import annotations
+
+import math
+
+from drive_core.errors import InputError
+from drive_core.machines import load_machine_with_overrides
+from drive_core.stage import InputSpec, ParamSpec, Stage
+
+from .instantaneous_speed_observer import InstantaneousSpeedObserver
+
+
+class InstantaneousSpeedObserverStage(Stage):
+    """Publishes the speed observed every period from an encoder read every ``K`` periods."""
+
+    name = "instantaneous_speed_observer"
+    PARAMS = (
+        ParamSpec("machine", "festo_emms_as_70", "nominal machine model (name or YAML path)"),
+        ParamSpec("machine_overrides", "", "JSON/YAML sections overlaid on the nominal model"),
+        ParamSpec("K", 10, "control periods per encoder read-out (T1 = K dt)"),
+        ParamSpec("pole", 0.6, "double pole of the error dynamics per read-out, [0, 1)"),
+        ParamSpec("model_friction", True, "model the nominal viscous friction B (else all in T_dis)"),
+        ParamSpec("use_current_reference", False, "torque from the current reference (t_{k-1}) "
+                                                  "instead of the measured current"),
+    )
+    INPUTS = (InputSpec("phase_currents"), InputSpec("shaft"), InputSpec("current_reference", lag=1))
+    OUTPUTS = ("speed_estimate",)
+
+    def __init__(self, config=None):
+        super().__init__(config)
+        c = self.config
+        self.spec = load_machine_with_overrides(c["machine"], c["machine_overrides"])
+        p = self.spec.parameters
+        self.core = InstantaneousSpeedObserver(p.J, p.Kt, self.dt, c["K"], c["pole"],
+                                               2.0 * math.pi / self.spec.sensors.encoder_cpr,
+                                               B_n=p.B if c["model_friction"] else 0.0)
+        self.faults: list[str] = []
+
+    def active_inputs(self):
+        return tuple(i for i in self.INPUTS
+                     if i.key != "current_reference" or self.config["use_current_reference"])
+
+    def step(self, k, t_ns, inputs):
+        shaft = inputs.get("shaft")   # None: declared lost by the node
+        theta = shaft["position"] if shaft is not None and shaft["position"] is not None else math.nan
+        if self.config["use_current_reference"]:
+            ref = inputs.get("current_reference")
+            i = ref["x"] if ref is not None else inputs["phase_currents"]["x"]
+        else:
+            i = inputs["phase_currents"]["x"]
+        try:
+            w = self.core.step(i, theta)
+        except InputError as exc:
+            self.faults.append(f"t = {t_ns * 1e-9:.6f} s: {exc}")
+            return {}
+        return {"speed_estimate": {"x": w, "y": self.core.T_dis, "z": self.core.J_n}}

@@ -1,0 +1,396 @@
+"""Findings of the seed 001 §9.4 motion-control experiments, from their recordings.
+
+Registered into :data:`drive_rig.analysis._ANALYSES` (imported at the end of
+:mod:`drive_rig.analysis`):
+
+* ``dob`` (scenario ``dob_load_step``): the disturbance observer's estimate before and after
+  the load step against the recorded torque balance, and the speed dip measured from the
+  speed just before the step (so a loop that already droops before the step is judged by
+  what the step itself does).
+* ``str`` (scenario ``str_inertia``): the identified inertia (``speed_estimate.z``) against
+  the plant's, when it stays within 5 %, and the overshoot of the last upward speed step.
+* ``instantaneous_speed`` (scenario ``instantaneous_speed``): in constant-speed windows, the
+  spread (standard deviation about a linear trend) of the observer's speed, of plain counting
+  over one period and over ``T1`` (from the recorded encoder angle), and of the plant's
+  windowed encoder speed.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from drive_core.machines import load_machine_with_overrides
+
+
+def _mean(t, y, t0, t1) -> float:
+    s = (t >= t0) & (t < t1)
+    return float(np.mean(y[s]))
+
+
+def _dob(scenario, rec, t, w, cfg, out):
+    t0, load = cfg["t0"], cfg["load"]
+    before_speed = _mean(t, w, t0 - 0.01, t0)
+    dip = float(before_speed - np.min(w[t >= t0]))
+    d = {"speed_before": before_speed, "dip_from_before": dip, "speed_end": _mean(t, w, t[-1] - 0.02, t[-1] + 1)}
+    if rec.has("disturbance_estimate"):
+        est = rec.topic("disturbance_estimate")
+        plant = scenario.nodes["plant"].config
+        p = load_machine_with_overrides(plant["machine"], plant.get("machine_overrides", "")).parameters
+        T_before = _mean(est.t, est.torque_z, t0 - 0.05, t0)
+        t_a = max(t0 + 0.03, est.t[-1] - 0.05)        # after the step's transient
+        T_after = _mean(est.t, est.torque_z, t_a, est.t[-1] + 1)
+        # the recorded torque balance (eq. (9.38) with the rig's friction): T_L + B w + T_c
+        w_end = _mean(t, w, t_a, t[-1] + 1)
+        w_bef = _mean(t, w, t0 - 0.05, t0)
+        d.update(T_dis_before=T_before, T_dis_after=T_after,
+                 friction_before=p.B * w_bef + p.T_coulomb, expected_after=load + p.B * w_end + p.T_coulomb)
+        out["lines"].append(
+            f"disturbance observer: T_dis {T_before:.3f} N m before the step (friction B w + T_c = "
+            f"{d['friction_before']:.3f} N m), {T_after:.3f} N m after (load + friction = "
+            f"{d['expected_after']:.3f} N m)")
+    out["lines"].append(f"speed {before_speed:.1f} rad/s before the step, dip {dip:.3g} rad/s below it, "
+                        f"{d['speed_end']:.1f} rad/s at the end")
+    out["metrics"]["dob"] = d
+
+
+def _detrended_std(t, y) -> float:
+    if len(y) < 3:
+        return float("nan")
+    c = np.polyfit(t - t[0], y, 1)
+    return float(np.std(y - np.polyval(c, t - t[0])))
+
+
+def _instantaneous_speed(scenario, rec, t, w, cfg, out):
+    if not rec.has("speed_estimate"):
+        out["lines"].append("instantaneous speed: no speed_estimate in the recording")
+        out["ok"] = False
+        return
+    K = int(cfg["K"])
+    shaft = rec.topic("shaft")
+    est = rec.topic("speed_estimate")
+    th = shaft.position
+    dt = float(np.median(np.diff(shaft.t)))
+    count_T2 = np.concatenate([[np.nan], np.diff(th) / dt])
+    idx = np.arange(len(th))
+    count_T1 = np.full(len(th), np.nan)
+    reads = idx[::K]
+    held = np.concatenate([[np.nan], np.diff(th[reads]) / (K * dt)])
+    for j, r in enumerate(reads):
+        count_T1[r:r + K] = held[j]
+    w_obs = np.interp(shaft.t, est.t, est.x)
+    rows = []
+    for a, b in cfg["windows"]:
+        s = (shaft.t >= a) & (shaft.t < b) & np.isfinite(count_T1)
+        tt = shaft.t[s]
+        rows.append({"window": [a, b], "observer": _detrended_std(tt, w_obs[s]),
+                     "count_T2": _detrended_std(tt, count_T2[s]),
+                     "count_T1": _detrended_std(tt, count_T1[s]),
+                     "encoder_window": _detrended_std(tt, shaft.velocity[s]),
+                     "mean_observer": float(np.mean(w_obs[s])), "mean_count_T1": float(np.mean(count_T1[s]))})
+    out["metrics"]["instantaneous_speed"] = {"K": K, "T1": K * dt, "T2": dt, "windows": rows}
+    for r in rows:
+        out["lines"].append(
+            f"[{r['window'][0]:g}, {r['window'][1]:g}] s speed spread (std about the trend): observer every "
+            f"{dt * 1e6:g} us {r['observer']:.3g} rad/s; counting over {dt * 1e6:g} us {r['count_T2']:.3g}; "
+            f"counting over T1 = {K * dt * 1e3:g} ms (held) {r['count_T1']:.3g}; plant encoder window "
+            f"{r['encoder_window']:.3g}; mean {r['mean_observer']:.2f} vs counted {r['mean_count_T1']:.2f} rad/s")
+
+
+def _str(scenario, rec, t, w, cfg, out):
+    if not rec.has("speed_estimate"):
+        out["lines"].append("self-tuning: no speed_estimate in the recording")
+        out["ok"] = False
+        return
+    est = rec.topic("speed_estimate")
+    J_n, J_p = cfg["J_n"], cfg["J_plant"]
+    err = np.abs(est.z / J_p - 1.0)
+    outside = np.nonzero(err > 0.05)[0]
+    t_within = float(est.t[outside[-1] + 1]) if len(outside) and outside[-1] + 1 < len(est.t) else (
+        float(est.t[0]) if not len(outside) else float("nan"))
+    J_end = _mean(est.t, est.z, est.t[-1] - 0.1, est.t[-1] + 1)
+    # overshoot of the last upward reference step (period/2 long) against its level
+    ups = cfg["t0"] + cfg["period"] * np.arange(0, 1000)
+    ups = ups[ups < t[-1] - cfg["period"] / 2]
+    last = float(ups[-1]) if len(ups) else cfg["t0"]
+    s = (t >= last) & (t < last + cfg["period"] / 2)
+    overshoot = float(np.max(w[s]) - cfg["high"]) if np.any(s) else float("nan")
+    out["metrics"]["str"] = {"J_n": J_n, "J_plant": J_p, "J_end": J_end, "t_within_5pc": t_within,
+                             "overshoot_last_step": overshoot, "t_last_step": last}
+    out["lines"].append(f"identified inertia {J_end:.4g} kg m^2 at the end (plant {J_p:.4g}, nominal {J_n:.4g}; "
+                        f"{(J_end / J_p - 1) * 100:+.1f} %), within 5 % from t = {t_within:.3f} s; "
+                        f"last upward step overshoots by {overshoot:.2f} rad/s")
+
+
+def register(analyses: dict) -> None:
+    """Add this module's analyses to ``analyses`` (drive_rig.analysis._ANALYSES)."""
+    analyses["dob"] = _dob
+    analyses["instantaneous_speed"] = _instantaneous_speed
+    analyses["str"] = _str
+
+
+# -- the inertia switch of Fig. 9-24 on the DC motor core -----------------------------------
+# The rig's plant cannot change its inertia during a run yet (that needs a plant feature);
+# this experiment runs the STR controller against the DC motor core directly, swapping in a
+# core with the other inertia (continuing from the same state) at the switch instants.
+
+def inertia_switch_run(duration: float = 3.0, switch: tuple[float, float] = (1.0, 2.0), factor: float = 3.0,
+                       identify: bool = True, dt: float = 1e-4, K: int = 50, M: int = 50,
+                       low: float = 100.0, high: float = 200.0, period: float = 0.2, load: float = 0.3,
+                       machine: str = "festo_emms_as_70") -> dict:
+    """STR speed control (seed 001 Fig. 9-23) while the inertia switches J_n -> factor J_n -> J_n.
+
+    Parameters
+    ----------
+    duration : float
+        Simulated time [s].
+    switch : tuple of float
+        The inertia is ``factor * J_n`` for ``switch[0] <= t < switch[1]`` [s].
+    factor : float
+        Inertia ratio (Fig. 9-24: 3).
+    identify : bool
+        False: fixed nominal gains (the identifier still runs).
+    dt, K, M : float, int, int
+        ``T2`` [s], ``T1 = K T2``, window (Fig. 9-24: 100 us, 50, 50).
+    low, high, period, load : float
+        Square-wave speed reference [rad/s] and its period [s] (from ``t = 0``), constant load [N m].
+
+    Returns
+    -------
+    dict
+        Arrays ``t`` [s], ``omega`` (true) and ``omega_hat`` (observer) [rad/s], ``omega_ref``,
+        ``J_hat``, ``J_true`` [kg m^2], ``T_dis`` (observer) [N m].
+    """
+    import dataclasses
+    import math
+
+    from drive_control.robust_motion import SelfTuningSpeedController
+    from drive_core.machines import load_machine
+    from drive_plant.dc_motor import DCMotor, default_substeps
+    from drive_plant.sensors import IncrementalEncoder
+
+    spec = load_machine(machine)
+    p = spec.parameters
+    enc = IncrementalEncoder(spec.sensors, dt)
+    motor = DCMotor(p)
+    ctrl = SelfTuningSpeedController(p, dt, K=K, M=M, angle_resolution=2 * math.pi / spec.sensors.encoder_cpr,
+                                     identify=identify)
+    ns = default_substeps(p, dt)
+    n = int(round(duration / dt))
+    t = np.arange(n) * dt
+    keys = ("omega", "omega_hat", "omega_ref", "J_hat", "J_true", "T_dis")
+    out = {k: np.empty(n) for k in keys}
+    J_now = p.J
+    i_max, V_dc = 2.0 * spec.rated.I, spec.converter.V_dc
+    for k in range(n):
+        J_k = factor * p.J if switch[0] <= t[k] < switch[1] else p.J
+        if J_k != J_now:
+            motor = DCMotor(dataclasses.replace(p, J=J_k), *motor.state)
+            J_now = J_k
+        theta, _ = enc.sample(motor.theta_m)
+        ref = high if (t[k] % period) < period / 2 else low
+        u = ctrl.step_values(ref, theta, motor.i_a, i_max, V_dc)
+        out["omega"][k], out["omega_hat"][k], out["omega_ref"][k] = motor.omega_m, ctrl.omega_hat, ref
+        out["J_hat"][k], out["J_true"][k], out["T_dis"][k] = ctrl.J_hat, J_now, ctrl.observer.T_dis
+        motor.advance(dt, u.v_ref, load, substeps=ns)
+    out["t"] = t
+    return out
+
+
+def plot_inertia_switch(run: dict, out_png, run_fixed: dict | None = None):
+    """Fig. 9-24 on the rig's motor core: J_hat against the truth, speed, T_dis."""
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = run["t"]
+    fig, ax = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
+    ax[0].plot(t, run["J_true"] * 1e6, "k--", lw=1, label="plant inertia")
+    ax[0].plot(t, run["J_hat"] * 1e6, label="identified (9.53), M = 50, T1 = 5 ms")
+    ax[0].set_ylabel("J [kg m^2 x 1e-6]")
+    ax[1].plot(t, run["omega_ref"], color="gray", lw=0.8, label="reference")
+    if run_fixed is not None:
+        ax[1].plot(t, run_fixed["omega"], color="tab:red", lw=0.8, alpha=0.8, label="fixed nominal gains")
+    ax[1].plot(t, run["omega"], label="self-tuning (Fig. 9-23)")
+    ax[1].set_ylabel("speed [rad/s]")
+    ax[2].plot(t, run["T_dis"], label="observer T_dis (9.46)")
+    ax[2].set_ylabel("T_dis [N m]")
+    ax[2].set_xlabel("time [s]")
+    for a in ax:
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=8, loc="upper right")
+    fig.suptitle("Inertia identification and STR, J_n -> 3 J_n -> J_n (seed 001 Fig. 9-24; DC motor core)")
+    fig.tight_layout()
+    fig.savefig(Path(out_png), dpi=80)
+    plt.close(fig)
+    return Path(out_png)
+
+
+def plot_dob_comparison(recs: dict, out_png, t_load: float = 0.15):
+    """Speed around the load step for the recordings ``recs`` ({label: Recording}) and the
+    DOB estimate of the first one that has it."""
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(2, 1, figsize=(10, 5.5), sharex=True)
+    for label, rec in recs.items():
+        sh = rec.topic("shaft")
+        ax[0].plot((sh.t - t_load) * 1e3, sh.velocity, label=label)
+    for rec in recs.values():
+        if rec.has("disturbance_estimate"):
+            d = rec.topic("disturbance_estimate")
+            ax[1].plot((d.t - t_load) * 1e3, d.torque_z, label="DOB estimate T_dis (9.40)")
+            lc = rec.topic("load_torque_command")
+            ax[1].plot((lc.t - t_load) * 1e3, lc.torque_z, "--", label="load machine command")
+            break
+    ax[0].set_ylabel("speed [rad/s]")
+    ax[1].set_ylabel("torque [N m]")
+    ax[1].set_xlabel("time after the load step [ms]")
+    for a in ax:
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=8)
+    ax[0].set_xlim(-100, 150)
+    fig.suptitle("Load step 1.5 N m at 200 rad/s: disturbance-observer feedback (seed 001 Figs. 9-19..9-21)")
+    fig.tight_layout()
+    fig.savefig(Path(out_png), dpi=80)
+    plt.close(fig)
+    return Path(out_png)
+
+
+def iso_core_run(K: int = 10, cpr: int = 1024, duration: float = 0.5, v_a: float = 150.0, load: float = 1.0,
+                 t_load: float = 0.3, pole: float = 0.6, dt: float = 1e-4, model_friction: bool = True,
+                 machine: str = "festo_emms_as_70") -> dict:
+    """The instantaneous speed observer on the DC plant core, with the true speed at hand.
+
+    Open-loop armature voltage ``v_a`` [V], load step ``load`` [N m] at ``t_load`` [s], encoder
+    ``cpr`` counts/rev; observer every ``dt`` (T2), encoder read every ``K dt`` (T1).
+
+    Returns
+    -------
+    dict
+        Arrays ``t`` [s], ``omega`` (true), ``omega_hat`` (observer), ``count_T2`` (angle
+        difference over one period), ``count_T1`` (over T1, held until the next read-out) [rad/s].
+    """
+    import math
+
+    from drive_core.machines import load_machine_with_overrides
+    from drive_estimators.instantaneous_speed_observer import InstantaneousSpeedObserver, count_speed
+    from drive_plant.dc_plant import DCDrivePlant
+
+    spec = load_machine_with_overrides(machine, {"sensors": {"encoder_cpr": cpr}})
+    p = spec.parameters
+    plant = DCDrivePlant(spec, dt)
+    obs = InstantaneousSpeedObserver(p.J, p.Kt, dt, K, pole, 2 * math.pi / cpr,
+                                     B_n=p.B if model_friction else 0.0)
+    n = int(round(duration / dt))
+    out = {k: np.full(n, np.nan) for k in ("omega", "omega_hat", "count_T2", "count_T1")}
+    th_prev = th_T1 = None
+    held = np.nan
+    for k in range(n):
+        m = plant.measure()
+        out["omega"][k] = plant.truth().omega_m
+        out["omega_hat"][k] = obs.step(m.i_a, m.theta_m)
+        if th_prev is not None:
+            out["count_T2"][k] = count_speed(m.theta_m, th_prev, dt)
+        if k % K == 0:
+            if th_T1 is not None:
+                held = count_speed(m.theta_m, th_T1, K * dt)
+            th_T1 = m.theta_m
+        out["count_T1"][k] = held
+        th_prev = m.theta_m
+        plant.step(v_a, load if k * dt >= t_load else 0.0)
+    out["t"] = np.arange(n) * dt
+    return out
+
+
+def plot_instantaneous_speed(rec, out_png, K: int, window=(0.15, 0.19), core: dict | None = None):
+    """Observer speed every T2 against counting over T2 and over T1: (top) from the
+    recording of the ``instantaneous_speed`` scenario, (bottom, with ``core``) the core run of
+    :func:`iso_core_run` with the true speed."""
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sh, est = rec.topic("shaft"), rec.topic("speed_estimate")
+    dt = float(np.median(np.diff(sh.t)))
+    c2 = np.concatenate([[np.nan], np.diff(sh.position) / dt])
+    reads = np.arange(len(sh.t))[::K]
+    held = np.concatenate([[np.nan], np.diff(sh.position[reads]) / (K * dt)])
+    c1 = np.repeat(held, K)[:len(sh.t)]
+    s = (sh.t >= window[0]) & (sh.t < window[1])
+    fig, axes = plt.subplots(2 if core else 1, 1, figsize=(10, 7 if core else 4), squeeze=False)
+    ax = axes[0, 0]
+    ax.step(sh.t[s] * 1e3, c2[s], where="post", color="0.7", lw=0.8, label=f"counting over T2 = {dt * 1e6:g} us")
+    ax.step(sh.t[s] * 1e3, c1[s], where="post", color="tab:orange", label=f"counting over T1 = {K * dt * 1e3:g} ms (held)")
+    ax.plot(sh.t[s] * 1e3, sh.velocity[s], color="tab:green", lw=1, label="plant encoder speed (1 ms window)")
+    se = (est.t >= window[0]) & (est.t < window[1])
+    ax.plot(est.t[se] * 1e3, est.x[se], color="tab:blue", lw=1.5, label="instantaneous speed observer, every T2")
+    mid = float(np.nanmean(c1[s]))
+    ax.set_ylim(mid - 40, mid + 40)
+    ax.set_title("rig recording (instantaneous_speed scenario, speed loop on the 1 ms encoder speed)", fontsize=9)
+    if core:
+        ax2 = axes[1, 0]
+        t = core["t"]
+        s2 = (t >= 0.29) & (t < 0.34)
+        ax2.step(t[s2] * 1e3, core["count_T2"][s2], where="post", color="0.7", lw=0.8, label="counting over T2")
+        ax2.step(t[s2] * 1e3, core["count_T1"][s2], where="post", color="tab:orange", label="counting over T1 (held)")
+        ax2.plot(t[s2] * 1e3, core["omega_hat"][s2], color="tab:blue", lw=1.5, label="observer")
+        ax2.plot(t[s2] * 1e3, core["omega"][s2], "k--", lw=1, label="true speed")
+        m2 = float(np.nanmean(core["omega"][s2]))
+        ax2.set_ylim(m2 - 40, m2 + 40)
+        ax2.set_title("plant core, open loop 150 V, 1 N m load step at 300 ms (true speed known)", fontsize=9)
+    for a in axes[:, 0]:
+        a.set_xlabel("time [ms]")
+        a.set_ylabel("speed [rad/s]")
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=8, loc="upper right")
+    fig.suptitle("Low-resolution encoder (1024 counts/rev): observer (9.41)-(9.47) vs plain counting")
+    fig.tight_layout()
+    fig.savefig(Path(out_png), dpi=80)
+    plt.close(fig)
+    return Path(out_png)
+
+
+def write_figures(out_dir) -> list:
+    """Run the motion experiments composed and write the docs' figures into ``out_dir``."""
+    import tempfile
+    from pathlib import Path
+
+    from . import scenarios
+    from .bagio import read_bag
+    from .experiment import run_composed
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix="motion_figures_"))
+    recs = {}
+    for label, name, params in (("acceleration control with DOB feedback", "dob_load_step", {}),
+                                ("the same loop without DOB feedback", "dob_load_step", {"dob_feedback": False}),
+                                ("rig's PI cascade (load_step)", "load_step", {}),
+                                ("iso", "instantaneous_speed", {})):
+        bag = tmp / f"{name}-{len(recs)}"
+        run_composed(scenarios.make(name, **params), bag)
+        recs[label] = read_bag(bag)
+    iso = recs.pop("iso")
+    files = [plot_dob_comparison(recs, out_dir / "motion_dob_load_step.png"),
+             plot_instantaneous_speed(iso, out_dir / "motion_instantaneous_speed.png",
+                                      K=scenarios.parameters("instantaneous_speed")["K"], core=iso_core_run()),
+             plot_inertia_switch(inertia_switch_run(), out_dir / "motion_inertia_switch.png",
+                                 inertia_switch_run(identify=False))]
+    return files
+
+
+if __name__ == "__main__":   # python -m drive_rig.motion_analysis OUT_DIR
+    import sys
+
+    for f in write_figures(sys.argv[1] if len(sys.argv) > 1 else "."):
+        print(f)
