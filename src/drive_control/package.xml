@@ -9,6 +9,7 @@
   <exec_depend>drive_core</exec_depend>
   <exec_depend>drive_estimators</exec_depend>
   <exec_depend>drive_ros</exec_depend>
+  <exec_depend>drive_plant</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>

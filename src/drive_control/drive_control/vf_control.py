@@ -15,14 +15,18 @@ forms are rebuilt here:
 
   (amplitude ``V_n f / f_n``); ``boost="none"``.
 * **Fixed boost** (``boost="fixed"``): the amplitude ``V_0 + (V_n - V_0) f / f_n``.
-* **Automatic boost, vector IR compensation** (``boost="ir"``): the stator drop of the
-  identified ``R_s`` on the measured current is added, so the stator flux stays at ``psi_n``
-  whatever the load (the steady-state stator equation ``V_s = R_s I_s + j omega_s Psi_s``)::
+* **Automatic boost, IR compensation** (``boost="ir"``): the amplitude is raised by the
+  stator drop of the identified ``R_s`` so that the stator flux stays at ``psi_n`` whatever
+  the load (the steady-state stator equation ``V_s = R_s I_s + j omega_s Psi_s`` with
+  ``|Psi_s| = psi_n``). With ``i_p``, ``i_q`` the parts of the current in phase and in
+  quadrature with the voltage::
 
-      v_s* = j omega_s psi_n exp(j theta) + R_s^ i_s_f
+      |v_s*| = R_s^ i_p + sqrt((omega_s psi_n)^2 - (R_s^ i_q)^2),   v_s* along j exp(j theta)
 
-  ``i_s_f`` is the measured current low-pass filtered in the rotating frame (corner
-  ``omega_f``), i.e. its fundamental, turned to the centre of the coming period.
+  ``i_s_f`` (giving ``i_p``, ``i_q``) is the measured current low-pass filtered in the
+  rotating frame (corner ``omega_f``), i.e. its fundamental, turned to the centre of the
+  coming period. (The vector form ``v_s* = j omega_s psi_n exp(j theta) + R_s^ i_s_f``
+  cancels the stator's damping with the exact ``R_s`` and is unstable on the rig's motor.)
 * **Dead-time compensation** (``dead_time_compensation=True``): each leg of the rig's
   inverter loses ``dv = t_d f_pwm V_dc + V_device`` against its current,
   ``-sign(i_x) dv`` (:class:`drive_plant.im_plant.ThreePhaseInverter`, the formula imported

@@ -10,16 +10,18 @@ resistance, the inverter is operated as a chopper"):
    ``R_s = (u_bc,2 - u_bc,1) / (2 (i_b,2 - i_b,1))``. The
    slope cancels any current-independent voltage error of the inverter (dead time and
    device drop are ``-sign(i) dv`` per leg: constant while the current keeps its sign).
-2. **No-load test**: rated ``V/f`` ramped to the test frequency (rated), the shaft free, so
-   it runs at synchronous speed less the friction slip (measured by the encoder). Then
-   ``Z_nl ~ R_s + j omega (L_ls + L_m)``.
-3. **Single-phase locked-rotor test**: a voltage on one phase pair (b against c, phase a
+   The DC and the single-phase test use the same pair, so every vector stays on the beta
+   axis and the DC test's remanent flux makes no torque either.
+2. **Single-phase locked-rotor test**: a voltage on one phase pair (b against c, phase a
    open). The pulsating field of a single phase produces no torque on a cage rotor at
    standstill (in the model ``T_e = 3/2 p psi_s x i_s = 0`` exactly, every vector on the
    beta axis), so the rotor stays at rest without a mechanical lock and both rotating
    components see slip 1: ``Z_lr = u_bc / (2 i_b) = R_s + j omega L_ls + j omega L_m ||
    (R_r + j omega L_lr)``. The test voltage is scaled automatically so that the current
    amplitude is ``I_locked`` (a probe period first).
+3. **No-load test**: rated ``V/f`` ramped to the test frequency (rated), the shaft free, so
+   it runs at synchronous speed less the friction slip (measured by the encoder). Then
+   ``Z_nl ~ R_s + j omega (L_ls + L_m)``.
 
 Each AC test samples ``n_per_period`` points per electrical period (seed 001 Fig. 9-8:
 167, which is 10 kHz at 60 Hz) and computes the Fourier-series fundamentals of voltage and
