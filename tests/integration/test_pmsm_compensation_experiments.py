@@ -9,7 +9,7 @@ cogging compensation) in real node processes and checks it equals the composed r
 Measured with the default scenarios (docs/pmsm.md): exp 2 at 5 rad/s, speed ripple 0.255 ->
 0.0033 rad/s rms, air-gap torque ripple 0.056 -> 0.0016 N m rms; exp 3 24/rev speed
 oscillation 0.91 -> 0.003 rad/s at 4 rad/s, 0.16 -> 0.11 at 32 rad/s; exp 4 no significant bin
-amplified (largest gain 0.08 torque, 0.10 speed).
+amplified (largest gain 0.09 torque, 0.10 speed).
 """
 
 import numpy as np

@@ -3,7 +3,7 @@ steady state at 50 rad/s under 20 % load converges to the plant's Psi_q0, Psi_q6
 Psi_q12 = 2 mVs; the graph run publishes every period and equals the composed run.
 
 Measured (composed, default scenario, mean of the last 0.2 s of 1.5 s): Psi_q0 +0.05 %,
-Psi_q6 -2.6 %, Psi_q12 +7.7 %, Psi_d6/Psi_d12 -37/-49 uVs (plant 0).
+Psi_q6 -2.2 %, Psi_q12 +5.1 %, Psi_d6/Psi_d12 -36/-33 uVs (plant 0).
 """
 
 import numpy as np
@@ -22,8 +22,8 @@ def test_flux_estimates_converge_to_the_plant_fig3(tmp_path):
                          plot=False, progress=False)
     m = res.findings["metrics"]["pmsm_flux"]["coefficients"]
     assert abs(m["Psi_q0"]["error_pct"]) < 1.0          # measured +0.05 %
-    assert abs(m["Psi_q6"]["error_pct"]) < 10.0         # measured -2.6 %
-    assert abs(m["Psi_q12"]["error_pct"]) < 10.0        # measured +7.7 %
+    assert abs(m["Psi_q6"]["error_pct"]) < 10.0         # measured -2.2 %
+    assert abs(m["Psi_q12"]["error_pct"]) < 10.0        # measured +5.1 %
     assert m["Psi_q6"]["true"] == pytest.approx(0.004, rel=1e-4)
     assert m["Psi_q12"]["true"] == pytest.approx(0.002, rel=1e-4)
     assert abs(m["Psi_d6"]["estimate"]) < 2e-4 and abs(m["Psi_d12"]["estimate"]) < 2e-4

@@ -117,3 +117,14 @@ def ros_type(msg_type: str):
 
 
 SHAFT_JOINT_NAME = "motor_shaft"
+
+
+def markdown_table(namespace: str = DEFAULT_NAMESPACE) -> str:
+    """The topics as a Markdown table (docs/architecture.md carries it; a test compares)."""
+    rows = ["| topic | type | meaning |", "|---|---|---|"]
+    rows += [f"| `{t.name(namespace)}` | {t.msg_type.replace('/msg/', '/')} | {t.meaning} |" for t in _TOPICS]
+    return "\n".join(rows) + "\n"
+
+
+if __name__ == "__main__":
+    print(markdown_table(), end="")
