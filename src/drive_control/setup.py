@@ -22,6 +22,7 @@ setup(
             "irfoc_controller = drive_control.irfoc_node:main",
             "pmsm_foc_controller = drive_control.pmsm_foc_node:main",
             "robust_motion_controller = drive_control.robust_motion_node:main",
+            "im_identification = drive_control.identification_node:main",
         ],
     },
 )

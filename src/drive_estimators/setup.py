@@ -22,6 +22,8 @@ setup(
             "pmsm_flux_estimator = drive_estimators.pmsm_flux_estimator_node:main",
             "im_observer = drive_estimators.im_observer_node:main",
             "instantaneous_speed_observer = drive_estimators.instantaneous_speed_observer_node:main",
+            "brushless_identifier = drive_estimators.brushless_identifier_node:main",
+            "brushless_sensorless = drive_estimators.brushless_sensorless_node:main",
         ],
     },
 )

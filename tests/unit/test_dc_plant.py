@@ -569,3 +569,62 @@ def test_seed_literal_machine_no_load_speed(seed_spec):
     x = run(plant, 1500, 360.0)[-1]
     assert x.omega_m == pytest.approx(666.7, rel=0.002)
     assert x.omega_m > 1.5 * seed_spec.rated.omega      # not the stated 429.4 rad/s
+
+
+# ------------------------------------------- flywheel coupling (seed 001 Fig. 9-24)
+
+def _flywheel_plant(festo, mode, t_up=0.02, factor=3.0):
+    J = festo.parameters.J
+    prof = {"kind": "steps", "points": [[0.0, 0.0], [t_up, (factor - 1.0) * J]]}
+    return DCDrivePlant(festo, DT, J_extra_profile=prof, J_extra_coupling=mode)
+
+
+@pytest.mark.parametrize("mode", ["speed", "momentum"])
+def test_flywheel_coupling_speed_or_momentum_at_the_instant(festo, mode):
+    J = festo.parameters.J
+    plant = _flywheel_plant(festo, mode)
+    trace = run(plant, 200, 100.0)                 # to t = 20 ms: the flywheel couples now
+    before = trace[-1]
+    assert trace[-2].J == J and before.J == pytest.approx(3 * J, rel=1e-15)   # J of the next period
+    plant.step(100.0, 0.0)
+    after = plant.truth()
+    # one period later: the integration from the coupled state, compare with a plain plant
+    ref = DCDrivePlant(festo, DT)
+    ref.motor.set_inertia(before.J)
+    w0 = before.omega_m if mode == "speed" else before.omega_m * (J / before.J)
+    ref.motor.set_state(before.i_a, w0, before.theta_m)
+    ref.step(100.0, 0.0)
+    assert after.omega_m == ref.truth().omega_m and after.i_a == ref.truth().i_a
+    # momentum: J_0 w_0 = J_1 w_1 at the instant; speed: continuous
+    assert abs(after.omega_m - w0) < 0.2 * abs(w0)
+
+
+def test_flywheel_triples_the_mechanical_time_constant(festo):
+    """Accelerating torque / acceleration = J: the same current accelerates 3x slower."""
+    p = festo.parameters
+    plants = {f: _flywheel_plant(festo, "speed", t_up=1e-3, factor=f) for f in (1.0, 3.0)}
+    acc = {}
+    for f, pl in plants.items():
+        tr = run(pl, 50, 60.0)
+        a, b = tr[-2], tr[-1]
+        T_net = p.Kt * 0.5 * (a.i_a + b.i_a) - p.B * 0.5 * (a.omega_m + b.omega_m) - p.T_coulomb
+        acc[f] = (b.omega_m - a.omega_m) / DT / T_net
+    assert acc[1.0] == pytest.approx(1.0 / p.J, rel=2e-3)
+    assert acc[3.0] == pytest.approx(1.0 / (3 * p.J), rel=2e-3)
+
+
+def test_zero_flywheel_profile_gives_the_same_bits(festo):
+    a = DCDrivePlant(festo, DT, seed=3)
+    b = DCDrivePlant(festo, DT, seed=3, J_extra_profile={"kind": "constant", "value": 0.0})
+    assert run(a, 300, 80.0, 0.2) == run(b, 300, 80.0, 0.2)
+
+
+def test_flywheel_profile_validation(festo):
+    with pytest.raises(ParameterError, match="values must be >= 0"):
+        DCDrivePlant(festo, DT, J_extra_profile={"kind": "step", "t0": 0.1, "before": 0.0, "after": -1e-5})
+    with pytest.raises(ParameterError, match="J_extra_coupling"):
+        DCDrivePlant(festo, DT, J_extra_profile={"kind": "constant", "value": 1e-5}, J_extra_coupling="slip")
+    with pytest.raises(ParameterError, match="J_extra_profile"):
+        DCDrivePlant(festo, DT, J_extra_profile="{not json")
+    with pytest.raises(InputError, match="J must be"):
+        DCMotor(festo.parameters).set_inertia(0.0)

@@ -151,3 +151,22 @@ def test_chunk_boundaries_and_progress_do_not_change_the_samples(monkeypatch):
     assert _same(calls, per_stage)
     ks = [k for k, _ in seen]
     assert len(ks) > 10 and ks == sorted(ks) and seen[-1] == (1200, 1200)
+
+
+def test_inertia_schedule_runs_per_stage_and_says_why():
+    """The plant's flywheel schedule (J_extra_profile) is applied between periods in Python,
+    so a run with it is not fused; with an empty schedule (0 kg m^2) the per-stage run it
+    falls back to gives the fused run's samples bit for bit, and with a real one the
+    samples change."""
+    sc = scenarios.make("speed_step", duration=0.03)
+    zero = _with(sc, "plant", J_extra_profile='{"kind": "constant", "value": 0.0}')
+    run = ComposedRun(zero.stages())
+    assert not run.fused and "J_extra_profile" in run.fused_reason
+    _, _, fused, c1 = _run(sc, True)
+    _, _, scheduled, c0 = _run(zero, False)
+    assert c1 == c0 and len(fused) == len(scheduled)
+    assert all(_same(a, b) for a, b in zip(fused, scheduled))
+    flywheel = _with(sc, "plant", J_extra_profile='{"kind": "step", "t0": 0.02, "before": 0.0, "after": 1e-4}')
+    _, _, changed, _ = _run(flywheel, False)
+    shaft = lambda calls: [v["position"] for k, t, v in calls if k == "shaft"]  # noqa: E731
+    assert shaft(changed)[:200] == shaft(fused)[:200] and shaft(changed)[-1] != shaft(fused)[-1]

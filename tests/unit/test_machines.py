@@ -177,3 +177,19 @@ def test_mapping_not_mutated():
     before = copy.deepcopy(data)
     machine_from_mapping(data)
     assert data == before
+
+
+def test_exponent_floats_without_a_dot_are_numbers(tmp_path):
+    """YAML 1.1 reads ``1e-4`` as a string; machine files, overrides and sidecars written by
+    hand or by json.dumps (``2e-06``) must still give numbers."""
+    import json
+
+    from drive_core.machines import load_machine, load_machine_with_overrides
+
+    spec = load_machine_with_overrides("festo_emms_as_70",
+                                       json.dumps({"parameters": {"J": 2e-6}, "converter": {"dead_time": 1e-6}}))
+    assert spec.parameters.J == 2e-6 and spec.converter.dead_time == 1e-6
+    f = tmp_path / "m.yaml"
+    f.write_text("machine: dc\nparameters:\n  R: 5.0\n  L: 6e-3\n  Ke: 0.1\n  Kt: 0.1\n  J: 1E-4\n  B: 1e-5\n")
+    p = load_machine(f).parameters
+    assert (p.L, p.J, p.B) == (6e-3, 1e-4, 1e-5)

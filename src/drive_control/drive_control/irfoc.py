@@ -57,9 +57,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+import numpy as np
+
 from drive_core.errors import InputError, ParameterError
 from drive_core.machines import InductionMachineParams
 
+from .irfoc_kernels import limit_voltage_hexagon as _limit_voltage_hexagon
+from .irfoc_kernels import sim_motor_substep
 from .pi import PI
 
 __all__ = ["SimulatedMotor", "SimulatedMotorState", "IRFOCConfig", "IRFOCController",
@@ -176,27 +180,10 @@ def limit_voltage_hexagon(u_d: float, u_q: float, theta: float,
     Returns
     -------
     (u_d, u_q, limited) : (float, float, bool)
+
+    Compiled: :func:`drive_control.irfoc_kernels.limit_voltage_hexagon`.
     """
-    c, s = math.cos(theta), math.sin(theta)
-    a = line_voltages(c, s)            # line voltages per volt of u_d
-    b = line_voltages(-s, c)           # ... per volt of u_q
-    limited = False
-    a_max = max(abs(x) for x in a)
-    if abs(u_d) * a_max > V_dc:
-        u_d, limited = math.copysign(V_dc / a_max, u_d), True
-    lo, hi = -math.inf, math.inf
-    for ai, bi in zip(a, b):
-        if abs(bi) < 1e-12:
-            continue
-        s1, s2 = (-V_dc - u_d * ai) / bi, (V_dc - u_d * ai) / bi
-        if s1 > s2:
-            s1, s2 = s2, s1
-        lo, hi = max(lo, s1), min(hi, s2)
-    if u_q > hi:
-        u_q, limited = hi, True
-    elif u_q < lo:
-        u_q, limited = lo, True
-    return u_d, u_q, limited
+    return _limit_voltage_hexagon(float(u_d), float(u_q), float(theta), float(V_dc))
 
 
 def flux_reference(omega_m: float, imr_rated: float, omega_base: float) -> float:
@@ -343,6 +330,10 @@ class SimulatedMotor:
         self.Lm2_Lr = self.Lm * self.Lm / self.Lr          # (1 - sigma) Ls
         self.Tr = self.Lr / self.Rr
         self.Kt = 1.5 * self.P * self.Lm2_Lr               # T_e = Kt |imr| i_q  (1e)
+        #: parameter vector of the compiled substep (drive_control.irfoc_kernels.SIM_FIELDS)
+        self._sp = np.array([self.P, self.Tr, self.imr_min, self.Rs, self.sigma_Ls, self.Lm2_Lr,
+                             self.B, self.T_c, self.T_s, self.omega_stribeck, self.Kt, self.J],
+                            dtype=float)
 
     # -- model --------------------------------------------------------------------------
     def omega_mr(self, i_q: float | None = None, imr: float | None = None,
@@ -357,14 +348,6 @@ class SimulatedMotor:
     def torque(self) -> float:
         """Electromagnetic torque ``T_e = 3/2 P Lm^2/Lr |imr| i_q`` [N m], left side of (1e)."""
         return self.Kt * self.state.imr * self.state.i_q
-
-    def _electrical_rhs(self, i_d, i_q, imr, omega_m, u_d, u_q):
-        """Time derivatives of ``(i_d, i_q, imr, theta_mr)``, eqs. (1a)-(1d)."""
-        w_mr = self.P * omega_m + i_q / (self.Tr * max(imr, self.imr_min))
-        dimr = (i_d - imr) / self.Tr                                               # (1c)
-        did = (u_d - self.Rs * i_d + w_mr * self.sigma_Ls * i_q - self.Lm2_Lr * dimr) / self.sigma_Ls   # (1a)
-        diq = (u_q - self.Rs * i_q - w_mr * self.sigma_Ls * i_d - self.Lm2_Lr * w_mr * imr) / self.sigma_Ls  # (1b)
-        return did, diq, dimr, w_mr
 
     # -- two-phase step -----------------------------------------------------------------
     def _lead_coefficients(self, dt: float) -> tuple[float, float, float]:
@@ -432,50 +415,10 @@ class SimulatedMotor:
         self.T_e = self.torque()
 
     def _substep(self, h: float, u_d: float, u_q: float, T_L: float) -> None:
+        """One RK4 substep (compiled: :func:`drive_control.irfoc_kernels.sim_motor_substep`)."""
         s = self.state
-        Kt, J = self.Kt, self.J
-        if s.stuck:
-            # breakaway test at the start of the substep (mode frozen over it)
-            T_d = Kt * s.imr * s.i_q - T_L
-            if abs(T_d) > self.T_s:
-                s.stuck = False
-                direction = math.copysign(1.0, T_d)
-            else:
-                direction = 0.0
-        else:
-            direction = math.copysign(1.0, s.omega_m) if s.omega_m != 0.0 else 0.0
-
-        def f(i_d, i_q, imr, w):
-            did, diq, dimr, w_mr = self._electrical_rhs(i_d, i_q, imr, w, u_d, u_q)
-            if direction == 0.0:
-                dw = 0.0
-            else:
-                T_f = self.B * w + direction * self.T_c
-                if self.omega_stribeck > 0.0 and self.T_s > self.T_c:
-                    T_f += direction * (self.T_s - self.T_c) * math.exp(-abs(w) / self.omega_stribeck)
-                dw = (Kt * imr * i_q - T_L - T_f) / J
-            return did, diq, dimr, w_mr, dw
-
-        x0 = (s.i_d, s.i_q, s.imr, s.omega_m)
-        k1 = f(*x0)
-        x = [x0[j] + 0.5 * h * k1[jj] for j, jj in ((0, 0), (1, 1), (2, 2), (3, 4))]
-        k2 = f(*x)
-        x = [x0[j] + 0.5 * h * k2[jj] for j, jj in ((0, 0), (1, 1), (2, 2), (3, 4))]
-        k3 = f(*x)
-        x = [x0[j] + h * k3[jj] for j, jj in ((0, 0), (1, 1), (2, 2), (3, 4))]
-        k4 = f(*x)
-        g = h / 6.0
-        inc = [g * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]) for j in range(5)]
-        s.i_d += inc[0]
-        s.i_q += inc[1]
-        s.imr = max(s.imr + inc[2], 0.0)
-        s.theta_mr = _wrap(s.theta_mr + inc[3])
-        w_new = s.omega_m + inc[4]
-        if direction != 0.0 and w_new * direction <= 0.0:
-            # the speed crossed zero inside the substep: stop, then stick or reverse next substep
-            w_new = 0.0
-            s.stuck = True
-        s.omega_m = w_new
+        (s.i_d, s.i_q, s.imr, s.theta_mr, s.omega_m, s.stuck) = sim_motor_substep(
+            s.i_d, s.i_q, s.imr, s.theta_mr, s.omega_m, bool(s.stuck), h, u_d, u_q, T_L, self._sp)
 
     def reset(self, state: SimulatedMotorState | None = None, T_L_est: float = 0.0) -> None:
         """Restart from ``state`` (default: at rest, unmagnetised) with ``T_L_est`` [N m]."""

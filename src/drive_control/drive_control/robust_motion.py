@@ -261,7 +261,10 @@ class SelfTuningSpeedController:
     adapt_observer : bool
         The observer uses :math:`\\hat J` (default True).
     J_bounds : tuple of float, optional
-        ``(J_min, J_max)`` of the identifier [kg m^2]; default ``(J_n/10, 10 J_n)``.
+        ``(J_min, J_max)`` of the identifier [kg m^2]; default ``(max(J_n/10, 1.25 B_n/(2 omega_s)),
+        10 J_n)``: below ``B_n/(2 omega_s)`` the pole placement has no solution (a speed jolt
+        the identifier reads as a tiny inertia, e.g. a flywheel clutched in at rest, must
+        not stop the controller).
     """
 
     kind = "str"
@@ -281,7 +284,14 @@ class SelfTuningSpeedController:
         self.identify = _flag(where, "identify", identify)
         self.adapt_observer = _flag(where, "adapt_observer", adapt_observer)
         self.observer = InstantaneousSpeedObserver(m.J, m.Kt, self.dt, K, pole, angle_resolution, B_n=m.B)
-        lo, hi = J_bounds if J_bounds is not None else (m.J / 10.0, m.J * 10.0)
+        # the pole placement needs Kp_w = (2 J omega_s - B)/Kt > 0 (CascadeGains.design):
+        # below J = B/(2 omega_s) no re-design exists; the identifier's estimate is bounded
+        # 25 % above that (Kp_w >= B/(4 Kt), so the set-point weight b_w stays finite)
+        J_feasible = 1.25 * m.B / (2.0 * self.omega_s)
+        lo, hi = J_bounds if J_bounds is not None else (max(m.J / 10.0, J_feasible), m.J * 10.0)
+        if self.identify and lo < J_feasible:
+            raise ParameterError(f"{where} J_bounds: J_min = {lo:.4g} kg m^2 is below 1.25 B_n/(2 omega_s) = "
+                                 f"{J_feasible:.4g} kg m^2, where no speed PI places the poles at -omega_s")
         self.identifier = InertiaIdentifier(m.Kt, self.observer.T1, M, J_init=m.J, J_min=lo, J_max=hi)
         self.current = _CurrentLoop(m, positive_parameter(where, "omega_c", omega_c), self.dt)
         if not self.omega_s < 0.5 * self.current.gains.omega_c:

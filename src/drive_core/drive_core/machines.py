@@ -20,6 +20,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Mapping
 
+from .yamlio import safe_load as _yaml_load
 from .errors import ParameterError
 
 MACHINE_DIR = Path(__file__).parent / "machines"
@@ -312,7 +313,7 @@ def load_machine(name_or_path: str | Path) -> MachineSpec:
     if not path.exists():
         raise ParameterError(f"machine file {path} does not exist")
     try:
-        data = yaml.safe_load(path.read_text())
+        data = _yaml_load(path.read_text())
     except yaml.YAMLError as exc:
         raise ParameterError(f"{path}: not valid YAML ({exc})") from None
     spec = machine_from_mapping(data, str(path))
@@ -341,7 +342,7 @@ def load_machine_with_overrides(name_or_path: str | Path, overrides: str | Mappi
         return spec
     if isinstance(overrides, str):
         try:
-            overrides = yaml.safe_load(overrides)
+            overrides = _yaml_load(overrides)
         except yaml.YAMLError as exc:
             raise ParameterError(f"machine overrides: not valid JSON/YAML ({exc})") from None
     if not isinstance(overrides, Mapping):

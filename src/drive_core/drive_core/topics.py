@@ -90,6 +90,21 @@ _TOPICS = [
     Topic("speed_estimate", "estimators/instantaneous_speed", "geometry_msgs/msg/Vector3Stamped",
           "instantaneous speed observer (seed 001 eqs. (9.41)-(9.47)): x = observed speed [rad/s], "
           "y = its disturbance estimate [N m], z = inertia in use / identified [kg m^2]"),
+    Topic("ident_str", "estimators/ident_str", "geometry_msgs/msg/Vector3Stamped",
+          "PMSM STR-based identifier (seed 001 eq. (9.4)): x = armature inductance L [H], "
+          "y = EMF constant K_e [V s], z = q-axis current prediction error [A]"),
+    Topic("ident_mras", "estimators/ident_mras", "geometry_msgs/msg/Vector3Stamped",
+          "PMSM MRAS-based identifier (seed 001 eqs. (9.5)-(9.9)): x = L [H], y = K_e [V s], "
+          "z = q-axis current error Delta i_q [A]"),
+    Topic("sensorless_voltage_model", "estimators/sensorless_voltage_model", "geometry_msgs/msg/Vector3Stamped",
+          "PMSM voltage-model angle estimator (seed 001 eqs. (9.16)-(9.18)): x = electrical angle "
+          "[rad] (unwrapped), y = mechanical speed [rad/s], z = gamma-axis voltage error [V]"),
+    Topic("sensorless_current_model", "estimators/sensorless_current_model", "geometry_msgs/msg/Vector3Stamped",
+          "PMSM current-model angle estimator (seed 001 eqs. (9.19)-(9.23)): x = electrical angle "
+          "[rad] (unwrapped), y = mechanical speed [rad/s], z = gamma-axis current error [A]"),
+    Topic("im_identification", "control/im_identification", "diagnostic_msgs/msg/DiagnosticArray",
+          "IM self-commissioning (seed 001 Fig. 9-8): the test in progress in words; at the end the "
+          "identified T circuit Rs, Rr [ohm], Lls, Llr, Lm [H] and the measured impedances"),
 ]
 
 TOPICS: dict[str, Topic] = {t.key: t for t in _TOPICS}

@@ -144,6 +144,25 @@ class DCMotor:
                 raise ParameterError(f"dc_motor: initial {name} must be a finite number, got {value!r}")
         self.i_a, self.omega_m, self.theta_m = float(i_a), float(omega_m), float(theta_m)
 
+    @property
+    def J(self) -> float:
+        """Inertia on the shaft now [kg m^2] (the machine's ``J`` unless :meth:`set_inertia`
+        changed it)."""
+        return 1.0 / self._inv_J
+
+    def set_inertia(self, J: float) -> None:
+        """Change the inertia on the shaft to ``J`` [kg m^2] from now on (state unchanged).
+
+        Used by :class:`drive_plant.load_machine.FlywheelCoupling`, which decides what the
+        speed does at the coupling instant. The compiled integrator reads ``1/J`` from
+        ``pm`` (``MOTOR_FIELDS[5]``), so the next :meth:`advance` integrates seed 002
+        eq. (2) with the new ``J``.
+        """
+        if isinstance(J, bool) or not isinstance(J, (int, float)) or not math.isfinite(J) or not J > 0.0:
+            raise InputError(f"dc_motor.set_inertia: J must be a finite number > 0 kg m^2, got {J!r}")
+        self._inv_J = 1.0 / float(J)
+        self.pm[5] = self._inv_J
+
     def electromagnetic_torque(self) -> float:
         """``T_e = Kt i_a`` [N m] (seed 002, ``T_m = Kt I_a``)."""
         return self._Kt * self.i_a

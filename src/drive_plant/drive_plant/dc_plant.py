@@ -10,7 +10,10 @@ One call of :meth:`DCDrivePlant.step` is one control period ``t_k -> t_{k+1}``
    (:class:`~drive_plant.load_machine.LoadMachine`), as an exponential segment inside the
    period;
 3. the DC machine (seed 002, eqs. (1)-(2), with Coulomb/static friction) is integrated with
-   RK4 substeps and events (:class:`~drive_plant.dc_motor.DCMotor`);
+   RK4 substeps and events (:class:`~drive_plant.dc_motor.DCMotor`), with the inertia of the
+   period: the machine's ``J`` plus a flywheel the load side couples by a schedule
+   (:class:`~drive_plant.load_machine.FlywheelCoupling`, ``J_extra_profile``; seed 001
+   Fig. 9-24), set before the compiled period runs;
 4. the sensors sample the new state at ``t_{k+1}``: current ADC (noise from the plant's own
    ``numpy.random.default_rng(seed)``) and incremental encoder.
 
@@ -34,7 +37,7 @@ from drive_core.machines import DCMachineParams, MachineSpec
 
 from .converter import HBridgeConverter
 from .dc_motor import DCMotor, default_substeps
-from .load_machine import LoadMachine
+from .load_machine import FlywheelCoupling, LoadMachine
 from .plant_kernels import dc_plant_period
 from .sensors import CurrentADC, IncrementalEncoder
 
@@ -86,6 +89,9 @@ class PlantTruth:
         Average armature voltage over the previous period [V].
     blocked : bool
         The gates were blocked in the previous period.
+    J : float or None
+        Inertia on the shaft over the next period [kg m^2] (the machine's ``J`` plus a
+        coupled flywheel, :class:`~drive_plant.load_machine.FlywheelCoupling`).
     """
 
     t_ns: int
@@ -96,6 +102,7 @@ class PlantTruth:
     T_L: float
     v_a: float
     blocked: bool
+    J: float | None = None
 
 
 def _number(value, name: str) -> float:
@@ -121,10 +128,18 @@ class DCDrivePlant:
         Seed of the plant's ``numpy.random.default_rng`` (sensor noise).
     substeps : int, optional
         RK4 substeps per period; default :func:`~drive_plant.dc_motor.default_substeps`
-        (``h |lambda|_max <= 0.05``, 2 for the built-in machines at 100 us).
+        (``h |lambda|_max <= 0.05``, 2 for the built-in machines at 100 us); computed for the
+        machine's ``J``, which a flywheel only increases (slower mechanical poles).
     omega0, i0 : float
         Initial speed [rad/s] and armature current [A]; the angle starts at 0 rad and the
         load torque at 0 N m.
+    J_extra_profile : str or mapping, optional
+        Extra flywheel inertia [kg m^2] the load-machine side couples by this profile
+        (:class:`~drive_plant.load_machine.FlywheelCoupling`; seed 001 Fig. 9-24); the
+        inertia of period ``t_k -> t_{k+1}`` is ``J + J_extra(t_k)``. None or "": none.
+    J_extra_coupling : str
+        What the speed does at a coupling instant: ``"speed"`` (continuous, synchronised
+        flywheel) or ``"momentum"`` (flywheel at rest, angular momentum conserved).
 
     Raises
     ------
@@ -134,7 +149,8 @@ class DCDrivePlant:
     """
 
     def __init__(self, spec: MachineSpec, dt: float, seed: int = 0, substeps: int | None = None,
-                 omega0: float = 0.0, i0: float = 0.0):
+                 omega0: float = 0.0, i0: float = 0.0, J_extra_profile=None,
+                 J_extra_coupling: str = "speed"):
         if not isinstance(spec, MachineSpec):
             raise ParameterError(f"dc_plant: spec must be a MachineSpec, got {type(spec).__name__}")
         if spec.machine != "dc" or not isinstance(spec.parameters, DCMachineParams):
@@ -155,6 +171,8 @@ class DCDrivePlant:
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ParameterError(f"dc_plant: {name} must be a finite number, got {value!r}")
 
+        self.flywheel = (FlywheelCoupling(spec.parameters.J, J_extra_profile, J_extra_coupling)
+                         if J_extra_profile not in (None, "") else None)
         self.spec = spec
         self.dt_ns = int(dt_ns)
         self.dt = self.dt_ns * 1e-9
@@ -191,8 +209,9 @@ class DCDrivePlant:
     def truth(self) -> PlantTruth:
         """The true state at ``t_ns``."""
         m = self.motor
+        J = self.flywheel.inertia_at(self.t_ns * 1e-9) if self.flywheel is not None else m.params.J
         return PlantTruth(self.t_ns, m.i_a, m.omega_m, m.theta_m, self._Kt * m.i_a,
-                          self.load.T_L, self._v_avg, self._blocked)
+                          self.load.T_L, self._v_avg, self._blocked, J)
 
     # ------------------------------------------------------------------- step
     def step(self, v_ref: float, T_load_cmd: float, enable: bool = True) -> str | None:
@@ -231,6 +250,8 @@ class DCDrivePlant:
             if not math.isfinite(T):
                 T = self.load.T_cmd
         m = self.motor
+        if self.flywheel is not None:
+            self.flywheel.apply(m, self.t_ns * 1e-9)
         z = self.adc._normal() if self.adc.noise else 0.0
         enc = self.encoder
         (m.i_a, m.omega_m, m.theta_m, self.load.T_L, self.load.T_cmd, self._v_avg, n_ev,

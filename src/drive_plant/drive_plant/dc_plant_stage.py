@@ -12,13 +12,20 @@ import numpy as np
 from drive_core.machines import load_machine_with_overrides
 
 from .dc_plant import DCDrivePlant
+from drive_core.stage import ParamSpec
+
 from .plant_stage import DrivePlantStage, plant_params
 
 
 class DCPlantStage(DrivePlantStage):
     """DC motor + converter + sensors + load machine; publishes ``t_{k+1}`` after step ``k``."""
 
-    PARAMS = plant_params("festo_emms_as_70")
+    PARAMS = plant_params(
+        "festo_emms_as_70",
+        ParamSpec("J_extra_profile", "", "profile (JSON) of an extra flywheel inertia [kg m^2] the load side "
+                                         "couples to the shaft (seed 001 Fig. 9-24); empty: none"),
+        ParamSpec("J_extra_coupling", "speed", "speed (synchronised flywheel, speed continuous) or momentum "
+                                               "(flywheel at rest, angular momentum conserved)"))
     OUTPUTS = ("clock", "phase_currents", "phase_voltages", "shaft")
 
     def __init__(self, config=None):
@@ -26,7 +33,9 @@ class DCPlantStage(DrivePlantStage):
         c = self.config
         self.spec = load_machine_with_overrides(c["machine"], c["machine_overrides"])
         self.plant = DCDrivePlant(self.spec, self.dt, seed=c["seed"],
-                                  substeps=c["substeps"] or None, omega0=c["omega0"])
+                                  substeps=c["substeps"] or None, omega0=c["omega0"],
+                                  J_extra_profile=c["J_extra_profile"] or None,
+                                  J_extra_coupling=c["J_extra_coupling"])
 
     def _outputs(self) -> dict:
         m = self.plant.measure()
@@ -39,6 +48,14 @@ class DCPlantStage(DrivePlantStage):
 
     # -- the fused composed run (drive_rig.fused) -------------------------------------
     FUSED_ROLE = "dc_plant"
+
+    def fused_unsupported(self) -> str | None:
+        """Why the fused loop cannot run this plant: the flywheel schedule changes ``pm``
+        between periods in Python (:class:`~drive_plant.load_machine.FlywheelCoupling`),
+        which the compiled loop does not mirror; the per-stage run honours it."""
+        if self.plant.flywheel is not None:
+            return "the plant's inertia schedule (J_extra_profile) runs per stage"
+        return None
 
     def fused_params(self) -> dict:
         """Parameter vectors of :func:`drive_plant.plant_kernels.dc_plant_period`, the

@@ -75,6 +75,8 @@ import numpy as np
 from drive_core.errors import InputError, ParameterError
 from drive_core.im_params import MU0, BoucherotBar, DeepBarRotorParams, LadderParams
 
+from .im_kernels import ladder_bar
+
 #: seed 000 weights of eq. (4)
 CR, CL, PRL = 2.0, 2.5, 100.0
 #: default fit band [Hz]: slip frequencies from near synchronism to plugging at 2 x 50 Hz
@@ -361,8 +363,8 @@ class DeepBarRotor:
     ``Rr(f, theta) = Rr_ref [ (1 - share_R) k_theta + share_R R_lad(f, theta) / R_lad(0, T_ref) ]``
     and ``Llr(f, theta) = Llr_ref [ (1 - share_L) + share_L L_lad(f, theta) / L_lad(0) ]``,
     ``k_theta = 1 + alpha (theta - T_ref)`` (see :class:`~drive_core.im_params.DeepBarRotorParams`).
-    Plain-float complex arithmetic (about 3 us per call), for the plant's per-step update and
-    the deep-bar estimator.
+    The ladder is evaluated by the compiled :func:`drive_plant.im_kernels.ladder_bar`, for the
+    plant's per-step update and the deep-bar estimator.
 
     Parameters
     ----------
@@ -397,22 +399,15 @@ class DeepBarRotor:
         self._R = [float(r) for r in self.ladder.resistances]
         self._L = [float(l) for l in self.ladder.inductances]
         self._T_lad = float(self.ladder.T_ref)
+        self._R_arr = np.array(self._R, dtype=float)
+        self._L_arr = np.array(self._L, dtype=float)
         R0, L0 = self._bar(0.0, 1.0)
         self._R0, self._L0 = R0, L0
 
     def _bar(self, f: float, kt: float) -> tuple[float, float]:
-        """Ladder ``(R, L)`` per unit length at ``f`` [Hz] with resistances scaled by ``kt``."""
-        R, L = self._R, self._L
-        w = 2.0 * math.pi * max(abs(f), 1e-6)
-        Z = complex(R[-1] * kt)
-        for k in range(len(L) - 1, -1, -1):
-            Z = complex(0.0, w * L[k]) + Z
-            Ra = R[2 * k] * kt
-            Z = Ra * Z / (Ra + Z)
-            if k > 0:
-                Rb = R[2 * k - 1] * kt
-                Z = Rb * Z / (Rb + Z)
-        return Z.real, Z.imag / w
+        """Ladder ``(R, L)`` per unit length at ``f`` [Hz] with resistances scaled by ``kt``
+        (compiled: :func:`drive_plant.im_kernels.ladder_bar`)."""
+        return ladder_bar(float(f), float(kt), self._R_arr, self._L_arr)
 
     def __call__(self, f_slip: float, theta_r: float | None = None) -> tuple[float, float]:
         """``(Rr [ohm], Llr [H])`` at the slip frequency ``f_slip`` [Hz] and ``theta_r`` [degC].

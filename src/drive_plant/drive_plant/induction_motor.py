@@ -30,10 +30,11 @@ leakage ``Llr`` (deep-bar model) are inputs of each call of :meth:`InductionMoto
 A change of ``Llr`` between calls then changes the currents, not the flux linkages, which
 are continuous as physics requires (no spurious voltage impulse).
 
-Integration: classic RK4 on plain floats with ``substeps`` per call, the friction mode
-frozen within each substep and the events (the speed reaching zero, the breakaway) located
-by regula falsi (Illinois) re-integrating from the substep start, as in
-:mod:`drive_plant.dc_motor`. :func:`default_substeps` keeps ``h |lambda|_max <= 0.05``,
+Integration: classic RK4 with ``substeps`` per call, the friction mode frozen within each
+substep and the events (the speed reaching zero, the breakaway) located by regula falsi
+(Illinois) re-integrating from the substep start, as in :mod:`drive_plant.dc_motor`;
+compiled once (:func:`drive_plant.im_kernels.im_advance`, which any compiled composed loop
+calls too). :func:`default_substeps` keeps ``h |lambda|_max <= 0.05``,
 whose RK4 local error ``~(h lambda)^5/120 ~ 3e-9`` is far below the sensor resolution.
 
 Load torque: positive ``T_L`` opposes positive rotation; constant over a call, or the
@@ -49,8 +50,8 @@ from dataclasses import dataclass
 from drive_core.errors import InputError, ParameterError
 from drive_core.machines import InductionMachineParams
 
-_MAX_EVENTS_PER_SUBSTEP = 8
-_MAX_EVENT_ITER = 40
+from .im_kernels import im_advance, motor_parameters
+
 
 
 def default_substeps(params: InductionMachineParams, dt: float, omega_max: float | None = None,
@@ -210,6 +211,8 @@ class InductionMotor:
         self._Tbr = params.T_breakaway
         self._ws = omega_stribeck
         self._friction = self._Tbr > 0.0
+        #: parameter vector of the compiled integrator (drive_plant.im_kernels.MOTOR_FIELDS)
+        self._mp = motor_parameters(params, omega_stribeck)
         self.Llr = params.Llr
         self.n_events = 0
         self.set_state(psi_s, psi_r, omega_m, theta_m)
@@ -308,62 +311,6 @@ class InductionMotor:
                 -Rr * irb + wr * x[2], dw, x[4])
 
     # ------------------------------------------------------------- integrator
-    def _rk4(self, x, s, h, va, vb, Rs, Rr, co, d, stuck, la, lb, lc):
-        """One RK4 step of length ``h`` from local time ``s``; friction direction ``d``
-        (sliding) or ``stuck`` (omega held at 0); load ``la + lb exp(-lc s)``."""
-        a, b, c = co
-        p = self._p
-        B = self._B
-        iJ = self._iJ
-        Tc, Tbr, ws = self._Tc, self._Tbr, self._ws
-        fr = self._friction
-
-        def f(y0, y1, y2, y3, w, tl):
-            isa = a * y0 - b * y2
-            isb = a * y1 - b * y3
-            ira = c * y2 - b * y0
-            irb = c * y3 - b * y1
-            wr = p * w
-            if stuck:
-                dw = 0.0
-            else:
-                Te = 1.5 * p * (y0 * isb - y1 * isa)
-                if fr:
-                    tf = d * (Tc if ws is None else Tc + (Tbr - Tc) * math.exp(-abs(w) / ws))
-                else:
-                    tf = 0.0
-                dw = (Te - B * w - tf - tl) * iJ
-            return (va - Rs * isa, vb - Rs * isb, -Rr * ira - wr * y3, -Rr * irb + wr * y2, dw)
-
-        half = 0.5 * h
-        if lb:
-            t1 = la + lb * math.exp(-lc * s)
-            t2 = la + lb * math.exp(-lc * (s + half))
-            t4 = la + lb * math.exp(-lc * (s + h))
-        else:
-            t1 = t2 = t4 = la
-        y0, y1, y2, y3, w, th = x
-        k1 = f(y0, y1, y2, y3, w, t1)
-        w2 = w + half * k1[4]
-        k2 = f(y0 + half * k1[0], y1 + half * k1[1], y2 + half * k1[2], y3 + half * k1[3], w2, t2)
-        w3 = w + half * k2[4]
-        k3 = f(y0 + half * k2[0], y1 + half * k2[1], y2 + half * k2[2], y3 + half * k2[3], w3, t2)
-        w4 = w + h * k3[4]
-        k4 = f(y0 + h * k3[0], y1 + h * k3[1], y2 + h * k3[2], y3 + h * k3[3], w4, t4)
-        h6 = h / 6.0
-        return (y0 + h6 * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0]),
-                y1 + h6 * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1]),
-                y2 + h6 * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2]),
-                y3 + h6 * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3]),
-                0.0 if stuck else w + h6 * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4]),
-                th + h6 * (w + 2.0 * (w2 + w3) + w4))
-
-    def _torque(self, x, co) -> float:
-        a, b, _ = co
-        isa = a * x[0] - b * x[2]
-        isb = a * x[1] - b * x[3]
-        return 1.5 * self._p * (x[0] * isb - x[1] * isa)
-
     def advance(self, dt: float, v_alpha: float, v_beta: float, T_L: float = 0.0, *,
                 Rs: float | None = None, Rr: float | None = None, Llr: float | None = None,
                 substeps: int = 1, T_L_inf: float | None = None,
@@ -412,102 +359,9 @@ class InductionMotor:
                 raise InputError(f"induction_motor.advance: tau_L must be > 0 s with T_L_inf, got {tau_L!r}")
             la, lb, lc = T_L_inf, T_L - T_L_inf, 1.0 / tau_L
         self.Llr = Llr
-        co = self._coeffs(Llr)
-        h = dt / n
-        x = self.state
-        rk4 = self._rk4
-        if not self._friction:
-            for k in range(n):
-                x = rk4(x, k * h, h, v_alpha, v_beta, Rs, Rr, co, 0.0, False, la, lb, lc)
-            (self.psi_sa, self.psi_sb, self.psi_ra, self.psi_rb, self.omega_m, self.theta_m) = x
-            return
-        for k in range(n):
-            s = k * h
-            s_end = (k + 1) * h if k + 1 < n else dt
-            w = x[4]
-            if w != 0.0:            # fast path: sliding without a zero crossing
-                d = 1.0 if w > 0.0 else -1.0
-                x1 = rk4(x, s, s_end - s, v_alpha, v_beta, Rs, Rr, co, d, False, la, lb, lc)
-                if d * x1[4] > 0.0:
-                    x = x1
-                    continue
-            events = 0
-            while True:
-                rem = s_end - s
-                if rem <= 1e-12 * h:
-                    break
-                d, stuck, g = self._mode(x, s, co, la, lb, lc)
-                x1 = rk4(x, s, rem, v_alpha, v_beta, Rs, Rr, co, d, stuck, la, lb, lc)
-                g1 = g(x1, s + rem)
-                if g1 < 0.0 and events < _MAX_EVENTS_PER_SUBSTEP:
-                    t_ev, x1 = self._locate(g, g(x, s), g1, x, s, rem,
-                                            (v_alpha, v_beta, Rs, Rr, co, d, stuck, la, lb, lc))
-                    if not stuck:
-                        x1 = x1[:4] + (0.0, x1[5])      # clamp the speed to exactly zero
-                    x = x1
-                    s += t_ev
-                    events += 1
-                    self.n_events += 1
-                    continue
-                if g1 < 0.0 and not stuck:
-                    x1 = x1[:4] + (0.0, x1[5])
-                x = x1
-                break
-        (self.psi_sa, self.psi_sb, self.psi_ra, self.psi_rb, self.omega_m, self.theta_m) = x
-
-    def _mode(self, x, s, co, la, lb, lc):
-        """Frozen friction mode ``(direction, stuck, g)``; ``g(x, s) >= 0`` before its event."""
-        w = x[4]
-        if w > 0.0:
-            return 1.0, False, _g_pos
-        if w < 0.0:
-            return -1.0, False, _g_neg
-        tl = la + lb * math.exp(-lc * s) if lb else la
-        td = self._torque(x, co) - tl
-        if abs(td) <= self._Tbr:
-            Tbr = self._Tbr
-            torque = self._torque
-
-            def g_stuck(y, t):
-                tl_ = la + lb * math.exp(-lc * t) if lb else la
-                return Tbr - abs(torque(y, co) - tl_)
-            return 0.0, True, g_stuck
-        return (1.0, False, _g_pos) if td > 0.0 else (-1.0, False, _g_neg)
-
-    def _locate(self, g, g0, g1, x, s, rem, args):
-        """First root of ``g`` in ``(0, rem]`` (regula falsi, Illinois) and the state there
-        (the bracket end on the event side)."""
-        va, vb, Rs, Rr, co, d, stuck, la, lb, lc = args
-        lo, glo, hi, ghi = 0.0, g0, rem, g1
-        x_hi = None
-        side = 0
-        tol = 1e-12 * rem
-        for _ in range(_MAX_EVENT_ITER):
-            c = lo + glo * (hi - lo) / (glo - ghi) if glo > 0.0 > ghi else 0.5 * (lo + hi)
-            if not lo < c < hi:
-                c = 0.5 * (lo + hi)
-            y = self._rk4(x, s, c, va, vb, Rs, Rr, co, d, stuck, la, lb, lc)
-            gc = g(y, s + c)
-            if gc < 0.0:
-                hi, ghi, x_hi = c, gc, y
-                if side == -1:
-                    glo *= 0.5
-                side = -1
-            else:
-                lo, glo = c, gc
-                if side == 1:
-                    ghi *= 0.5
-                side = 1
-            if hi - lo <= tol or gc == 0.0:
-                break
-        if x_hi is None:
-            x_hi = self._rk4(x, s, hi, va, vb, Rs, Rr, co, d, stuck, la, lb, lc)
-        return hi, x_hi
-
-
-def _g_pos(x, s):
-    return x[4]
-
-
-def _g_neg(x, s):
-    return -x[4]
+        a, b, c = self._coeffs(Llr)
+        (self.psi_sa, self.psi_sb, self.psi_ra, self.psi_rb, self.omega_m, self.theta_m,
+         nev) = im_advance(self.psi_sa, self.psi_sb, self.psi_ra, self.psi_rb, self.omega_m,
+                           self.theta_m, float(dt), float(v_alpha), float(v_beta), float(Rs),
+                           float(Rr), a, b, c, n, float(la), float(lb), float(lc), self._mp)
+        self.n_events += nev

@@ -289,3 +289,7 @@ _motion_analysis.register(_ANALYSES)
 from . import im_observer_analysis as _im_observer_analysis  # noqa: E402  (seed 001 §9.2.2, §9.3.2)
 
 _im_observer_analysis.register(_ANALYSES)
+
+from . import brushless_analysis as _brushless_analysis  # noqa: E402  (seed 001 §9.2.1, §9.3.1 on the PMSM)
+
+_brushless_analysis.register(_ANALYSES)

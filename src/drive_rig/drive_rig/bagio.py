@@ -55,6 +55,7 @@ import numpy as np
 import yaml
 
 from drive_core import topics as _topics
+from drive_core.yamlio import safe_load as _yaml_load
 from drive_core.errors import BagError, ParameterError, RigError
 from drive_core.machines import MachineSpec, machine_from_mapping
 
@@ -132,7 +133,7 @@ def description_yaml(description: Mapping[str, Any]) -> str:
 
 def _parse_description(text: str, source: str, notes: list[str]) -> dict:
     try:
-        data = yaml.safe_load(text)
+        data = _yaml_load(text)
     except yaml.YAMLError as exc:
         notes.append(f"{source}: description is not valid YAML ({exc}); ignored")
         return {}
@@ -727,7 +728,7 @@ def _resolve_bag_dir(path: str | os.PathLike, recover: bool) -> tuple[Path, bool
 
 def _load_metadata(p: Path) -> dict:
     try:
-        data = yaml.safe_load((p / "metadata.yaml").read_text())
+        data = _yaml_load((p / "metadata.yaml").read_text())
         return data.get("rosbag2_bagfile_information", {}) or {}
     except Exception as exc:
         raise BagError(f"bag {p}: metadata.yaml is not readable ({exc})") from None
@@ -1261,7 +1262,7 @@ def read_csv(path: str | os.PathLike, sidecar: str | os.PathLike | None = None) 
         raise BagError(f"csv {p}: missing sidecar {side} (the contract requires <name>.yaml "
                        f"beside the CSV naming the machine and its parameters)")
     try:
-        side_data = yaml.safe_load(side.read_text())
+        side_data = _yaml_load(side.read_text())
     except yaml.YAMLError as exc:
         raise ParameterError(f"{side}: not valid YAML ({exc})") from None
     machine = machine_from_mapping(side_data, str(side))

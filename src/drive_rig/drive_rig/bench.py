@@ -12,6 +12,10 @@
    loop compiled, :mod:`drive_rig.fused`; its kernels are compiled, or loaded from numba's
    cache, before the timing starts); the per-stage Python run of the same stages is
    printed beside it for context.
+3. ``rig bench --im`` (issue 3): the induction-motor rig's ``im_steady_state`` composed,
+   with and without its bag (:func:`im_composed_rate`), the 4000 s run's wall time
+   extrapolated from it; :func:`im_accuracy` gives the accuracy cost of the control period
+   and of the plant's step against finer references.
 
 Absolute numbers on this machine are noisy; the ratios are what the README reports.
 """
@@ -82,6 +86,104 @@ def composed_sim_seconds_per_wall_second(duration: float, dt: float = 1e-4, fuse
             "fused": fused, "hand_over": run.fused_note, "sim_s": duration, "wall_s": wall}
 
 
+def im_composed_rate(duration: float = 2.0, dt: float = 2e-4, record_every: int = 50,
+                     bag: bool = True, fused: bool = True) -> dict:
+    """Issue 3's speed figure: the unscaled ``im_steady_state`` (IM plant, sensorless IRFOC
+    with the global estimator, supervisor, scenario) composed in this process, ``duration``
+    seconds of it, with its bag (periodic topics every ``record_every`` periods,
+    :class:`drive_rig.composed.DecimatedSink`) when ``bag``. Returns the wall time,
+    simulated seconds per wall second, the cost per control period [us] and the 4000 s
+    experiment's wall time extrapolated linearly from it (the per-period cost does not
+    depend on the time in the run: steady operation, no events)."""
+    from .bagio import BagWriter
+    from .composed import DecimatedSink
+
+    tmp = Path(tempfile.mkdtemp(prefix="rig-bench-im-"))
+    # kernels and the bag writer's modules loaded before the timing
+    warm = scenarios.make("im_steady_state", duration=0.01, dt=dt)
+    with BagWriter(tmp / "warm", description=warm.describe()) as writer:
+        ComposedRun(warm.stages(), fused=fused).run(warm.duration, sink=writer.write)
+    sc = scenarios.make("im_steady_state", duration=duration, dt=dt, record_every=record_every)
+    run = ComposedRun(sc.stages(), fused=fused)
+    loop = "fused (compiled)" if run.fused else f"per-stage loop: {run.fused_reason}"
+    t0, c0 = time.perf_counter(), time.process_time()
+    if bag:
+        with BagWriter(tmp / "bag", description=sc.describe()) as writer:
+            run.run(sc.duration, sink=DecimatedSink(writer.write, run.dt_ns, record_every))
+    else:
+        run.run(sc.duration)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    n = int(round(duration / dt))
+    # cpu: this process's CPU time, less sensitive than the wall time to the other jobs
+    return {"sim_s": duration, "dt": dt, "record_every": record_every if bag else None,
+            "wall_s": wall, "cpu_s": cpu, "sim_seconds_per_wall_second": duration / wall,
+            "us_per_period": wall / n * 1e6, "cpu_us_per_period": cpu / n * 1e6,
+            "wall_4000s_extrapolated_s": 4000.0 / duration * wall, "loop": loop}
+
+
+def im_accuracy(thermal_time_scale: float = 100.0, duration: float = 40.0) -> dict:
+    """The accuracy cost of the control period and of the plant's integration step on
+    ``im_steady_state`` (its findings: speed error at the start and end, drift, plant and
+    estimated temperatures), composed, full bags: the rig's ``dt = 200 us``; the same with
+    twice the plant's RK4 substeps (integration only); and ``dt = 100 us`` (control rate and
+    integration, the fine-step reference). The thermal time scale keeps the runs short (the
+    electrical and speed dynamics are the unscaled run's, the thermal steps scale with it)."""
+    import dataclasses
+
+    from drive_plant.induction_motor import default_substeps
+
+    from .analysis import analyse
+    from .experiment import run_composed
+
+    out = {}
+    for label, dt, sub in (("dt=200us", 2e-4, 1), ("dt=200us, 2x substeps", 2e-4, 2),
+                           ("dt=100us", 1e-4, 1)):
+        sc = scenarios.make("im_steady_state", thermal_time_scale=thermal_time_scale,
+                            duration=duration, dt=dt)
+        plant = sc.nodes["plant"]
+        if sub != 1:
+            from drive_core.machines import load_machine
+
+            n = default_substeps(load_machine(plant.config["machine"]).parameters, dt)
+            plant = dataclasses.replace(plant, config={**plant.config, "substeps": sub * n})
+            sc = dataclasses.replace(sc, nodes={**sc.nodes, "plant": plant})
+        bag = Path(tempfile.mkdtemp(prefix="rig-bench-im-acc-")) / "bag"
+        t0 = time.perf_counter()
+        run_composed(sc, bag)
+        wall = time.perf_counter() - t0
+        d = analyse(sc, bag)["metrics"]["im_steady_state"]
+        out[label] = {k: d.get(k) for k in ("error_start_rpm", "error_end_rpm", "drift_rpm",
+                                            "T_stator_end", "T_rotor_end", "T_stator_est_end",
+                                            "T_rotor_est_end")}
+        out[label]["wall_s"] = wall
+    return out
+
+
+def im_bench_line(quick: bool = False, accuracy: bool = False) -> str:
+    """The ``rig bench --im`` lines: :func:`im_composed_rate` with and without the bag, and
+    with ``accuracy`` :func:`im_accuracy` (minutes)."""
+    d = 0.5 if quick else 2.0
+    r = im_composed_rate(d, bag=True)
+    r0 = im_composed_rate(d, bag=False)
+    lines = [
+        "rig bench --im (issue 3: the 4000 s im_steady_state, composed, dt = 200 us)",
+        f"  with bag (every {r['record_every']} periods): {r['sim_seconds_per_wall_second']:.3f} sim s / wall s, "
+        f"{r['us_per_period']:.1f} us per period (CPU {r['cpu_us_per_period']:.1f} us) -> 4000 s in "
+        f"{r['wall_4000s_extrapolated_s'] / 3600:.2f} h (target >= 50 sim s / wall s; {r['loop']})",
+        f"  without bag:                    {r0['sim_seconds_per_wall_second']:.3f} sim s / wall s, "
+        f"{r0['us_per_period']:.1f} us per period (CPU {r0['cpu_us_per_period']:.1f} us)"]
+    res = {"with_bag": r, "without_bag": r0}
+    if accuracy:
+        acc = res["accuracy"] = im_accuracy()
+        lines.append("  accuracy (im_steady_state, thermal time / 100, 40 s):")
+        for label, a in acc.items():
+            lines.append(f"    {label:22s} error end {a['error_end_rpm']:+.3f} r/min, drift "
+                         f"{a['drift_rpm']:+.3f} r/min, stator/rotor {a['T_stator_end']:.2f}/"
+                         f"{a['T_rotor_end']:.2f} degC, estimated {a['T_stator_est_end']:.2f}/"
+                         f"{a['T_rotor_est_end']:.2f} degC")
+    return "\n".join(lines + ["", "json: " + json.dumps(res, default=str)])
+
+
 def run_bench(duration: float = 3.0, quick: bool = False, dt: float = 1e-4) -> str:
     from .bench_reference import gem_dc_steps_per_second, rclpy_pingpong_rate
 
@@ -95,7 +197,7 @@ def run_bench(duration: float = 3.0, quick: bool = False, dt: float = 1e-4) -> s
     results["pingpong_events_after"] = rclpy_pingpong_rate(duration_s=ping_s, executor="events")
     from .fused import warm_up
 
-    results["fused_warm_up_s"] = warm_up()
+    results["fused_warm_up_s"] = warm_up(im=False)
     fused_s = 10.0 if quick else 50.0
     results["composed"] = composed_sim_seconds_per_wall_second(fused_s, dt=dt, fused=True)
     results["composed_per_stage"] = composed_sim_seconds_per_wall_second(sim_s, dt=dt, fused=False)

@@ -110,8 +110,11 @@ def cmd_inspect(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from .bench import run_bench
+    from .bench import im_bench_line, run_bench
 
+    if args.im:
+        print(im_bench_line(quick=args.quick, accuracy=args.accuracy))
+        return 0
     print(run_bench(duration=args.duration, quick=args.quick))
     return 0
 
@@ -183,6 +186,10 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("bench", help="throughput benchmark, ratios measured side by side")
     s.add_argument("--duration", type=float, default=3.0, help="seconds per measurement")
     s.add_argument("--quick", action="store_true", help="shorter runs")
+    s.add_argument("--im", action="store_true",
+                   help="only issue 3's figure: the induction-motor rig composed, with its bag")
+    s.add_argument("--accuracy", action="store_true",
+                   help="with --im: also the accuracy against finer steps (several minutes)")
     s.set_defaults(fn=cmd_bench)
 
     s = sub.add_parser("report", help="consistency reports: seed002 (datasheet values and claims vs recordings)")

@@ -137,6 +137,60 @@ class ComposedRun:
         return dict(self.counts)
 
 
+class DecimatedSink:
+    """A sink that records the periodic topics at every ``every``-th period only.
+
+    A long composed run (the 4000 s ``im_steady_state``: 20 M periods) cannot record every
+    period. A message of a periodic topic stamped ``t_ns`` is passed on when its period
+    index ``k = t_ns // dt_ns`` is a multiple of ``every`` (stamps ``t_{k+1}`` of the plant and
+    the scenario count by their own period); the event topics (:data:`EVENT_TOPICS`, e.g.
+    the supervisor's status on a change) are always passed on. :attr:`produced` counts what
+    the run produced, :attr:`meant` what was meant to be written, per topic key;
+    :meth:`report` compares ``meant`` with what the writer wrote.
+
+    Parameters
+    ----------
+    sink : callable ``(key, t_ns, values)``
+        The writer (e.g. :meth:`drive_rig.bagio.BagWriter.write`).
+    dt_ns : int
+        Control period [ns].
+    every : int
+        Decimation N >= 1 (1: everything).
+    """
+
+    EVENT_TOPICS = frozenset({"protection_status", "description", "diagnostics"})
+
+    def __init__(self, sink: Sink, dt_ns: int, every: int):
+        if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+            raise RigError(f"record_every must be an integer >= 1, got {every!r}")
+        self.sink, self.dt_ns, self.every = sink, int(dt_ns), every
+        self.stride = self.dt_ns * every
+        self.produced: dict[str, int] = defaultdict(int)
+        self.meant: dict[str, int] = defaultdict(int)
+
+    def __call__(self, key: str, t_ns: int, values: dict) -> None:
+        self.produced[key] += 1
+        if t_ns % self.stride == 0 or key in self.EVENT_TOPICS:
+            self.meant[key] += 1
+            self.sink(key, t_ns, values)
+
+    def report(self, written: dict[str, int], namespace: str | None = None) -> tuple[bool, dict]:
+        """:func:`drive_rig.recording_report.completeness` of ``meant`` (by topic name) against
+        ``written`` (the writer's counts by topic name), with ``record_every`` and the
+        produced counts added."""
+        from drive_core import topics as _topics
+
+        from .recording_report import completeness
+
+        ns = namespace or _topics.DEFAULT_NAMESPACE
+        meant = {topic(k).name(ns): n for k, n in self.meant.items()}
+        written = {n: c for n, c in written.items() if n != topic("description").name(ns)}
+        ok, rep = completeness(meant, written)
+        rep["record_every"] = self.every
+        rep["produced"] = {topic(k).name(ns): n for k, n in self.produced.items()}
+        return ok, rep
+
+
 def check_outputs_known(stages: Iterable[Stage]) -> None:
     """Every declared output is a known topic (a typo fails before the run, not in it)."""
     for s in stages:

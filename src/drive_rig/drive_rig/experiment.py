@@ -78,14 +78,33 @@ class _Progress:
             sys.stderr.flush()
 
 
-def run_composed(scenario: scenarios.Scenario, bag: Path, progress=None) -> dict:
-    """The composed run of ``scenario`` into ``bag``; returns per-topic counts."""
+def run_composed(scenario: scenarios.Scenario, bag: Path, progress=None) -> tuple[dict, str]:
+    """The composed run of ``scenario`` into ``bag``; returns the per-topic counts and the
+    recording report (``rig.recording`` in the bag's metadata, the recorder's format).
+
+    ``scenario.record_every`` N > 1 records the periodic topics at every N-th period
+    (:class:`drive_rig.composed.DecimatedSink`); the report compares what was meant to be
+    written with what was written."""
+    import yaml
+
     from .bagio import BagWriter
+    from .composed import DecimatedSink
+    from .recorder_node import format_report
 
     stages = scenario.stages()
+    run = ComposedRun(stages)
+    loop = "compiled (fused)" if run.fused else f"per-stage ({run.fused_reason})"
     with BagWriter(bag, description=scenario.describe()) as writer:
-        counts = ComposedRun(stages).run(scenario.duration, sink=writer.write, progress=progress)
-    return counts
+        sink = DecimatedSink(writer.write, run.dt_ns, scenario.record_every)
+        counts = run.run(scenario.duration, sink=sink, progress=progress)
+        ok, report = sink.report(writer.counts, writer.namespace)
+        report["loop"] = loop + (f"; {run.fused_note}" if run.fused_note else "")
+        writer.set_custom_data("rig.recording", yaml.safe_dump(report, sort_keys=True))
+    text = format_report(str(bag), ok, report)
+    if scenario.record_every > 1:
+        text += (f"\n  (composed run, periodic topics recorded every {scenario.record_every} periods; "
+                 f"'published' counts what was meant to be written)")
+    return counts, text
 
 
 def run_experiment(name: str, params: dict | None = None, mode: str = "graph",
@@ -98,9 +117,15 @@ def run_experiment(name: str, params: dict | None = None, mode: str = "graph",
     t0 = time.monotonic()
     result = ExperimentResult(scenario=name, mode=mode, bag=bag)
     if mode == "composed":
-        run_composed(scenario, bag, progress=_Progress(name, progress))
+        _, result.recorder_report = run_composed(scenario, bag, progress=_Progress(name, progress))
+        result.ok = "INCOMPLETE" not in result.recorder_report
     else:
         from .graph import run_graph
+
+        if scenario.record_every != 1:   # the graph's recorder records every message
+            import dataclasses
+
+            scenario = dataclasses.replace(scenario, record_every=1)
 
         if progress:
             print(f"{name}: running {len(scenario.nodes)} nodes + recorder as ROS processes ...",

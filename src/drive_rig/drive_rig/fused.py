@@ -265,16 +265,19 @@ class FusedPlan:
         return self.reason is None
 
 
-def warm_up() -> float:
-    """Compile (or load from the cache) every kernel of the fused loop; returns seconds."""
+def warm_up(im: bool = True) -> float:
+    """Compile (or load from the cache) every kernel of the fused loop and, with ``im``, the
+    induction-motor rig's kernels (:mod:`drive_plant.im_kernels`,
+    :mod:`drive_control.irfoc_kernels`); returns seconds."""
     import time
 
     from . import scenarios
     from .composed import ComposedRun
 
     t0 = time.perf_counter()
-    sc = scenarios.make("speed_step", duration=0.002)
-    ComposedRun(sc.stages()).run(sc.duration)
+    for name in ("speed_step", "im_speed_step") if im else ("speed_step",):
+        sc = scenarios.make(name, duration=0.002)
+        ComposedRun(sc.stages()).run(sc.duration)
     return time.perf_counter() - t0
 
 

@@ -9,6 +9,12 @@ Registered into :data:`drive_rig.analysis._ANALYSES` (imported at the end of
   what the step itself does).
 * ``str`` (scenario ``str_inertia``): the identified inertia (``speed_estimate.z``) against
   the plant's, when it stays within 5 %, and the overshoot of the last upward speed step.
+* ``str_switch`` (scenario ``str_inertia_switch``): per inertia segment of the plant's flywheel
+  schedule, when Ĵ is within 5 % of the plant's inertia after the switch, its largest error
+  from 0.3 s on, and the overshoot of the segment's upward speed steps; writes the Fig. 9-24
+  figure ``<bag>.inertia.png`` beside the bag.
+* ``im_identification`` (scenario ``im_identification``, seed 001 §9.2.2): the T circuit the
+  commissioning node published, against the plant's machine file.
 * ``instantaneous_speed`` (scenario ``instantaneous_speed``): in constant-speed windows, the
   spread (standard deviation about a linear trend) of the observer's speed, of plain counting
   over one period and over ``T1`` (from the recorded encoder angle), and of the plant's
@@ -121,17 +127,142 @@ def _str(scenario, rec, t, w, cfg, out):
                         f"last upward step overshoots by {overshoot:.2f} rad/s")
 
 
+def plant_inertia(scenario, t) -> np.ndarray:
+    """The plant's inertia [kg m^2] over the periods starting at ``t`` [s], from the plant
+    node's configuration (machine ``J`` plus its ``J_extra_profile`` flywheel)."""
+    from drive_plant.load_machine import FlywheelCoupling
+
+    plant = scenario.nodes["plant"].config
+    J_m = load_machine_with_overrides(plant["machine"], plant.get("machine_overrides", "")).parameters.J
+    if not plant.get("J_extra_profile"):
+        return np.full(len(t), J_m)
+    fw = FlywheelCoupling(J_m, plant["J_extra_profile"], plant.get("J_extra_coupling", "speed"))
+    return np.array([fw.inertia_at(float(x)) for x in t])
+
+
+def _str_switch(scenario, rec, t, w, cfg, out):
+    """Fig. 9-24 on the rig: per inertia segment, how fast and how well Ĵ follows the plant,
+    and the overshoot of the segment's upward speed steps (after the identifier's window)."""
+    if not rec.has("speed_estimate"):
+        out["lines"].append("inertia switch: no speed_estimate in the recording")
+        out["ok"] = False
+        return
+    est = rec.topic("speed_estimate")
+    J_true = plant_inertia(scenario, est.t)
+    edges = [0.0] + list(cfg["switches"]) + [float(est.t[-1]) + 1e-9]
+    segments = []
+    for a, b in zip(edges, edges[1:]):
+        s = (est.t >= a) & (est.t < b)
+        J_seg = float(J_true[s][-1])
+        err = est.z[s] / J_seg - 1.0
+        outside = np.nonzero(np.abs(err) > 0.05)[0]
+        t_seg = est.t[s]
+        t_within = (float(t_seg[0]) if not len(outside) else
+                    float(t_seg[outside[-1] + 1]) if outside[-1] + 1 < len(t_seg) else float("nan"))
+        late = s & (est.t >= a + 0.3)
+        # time the estimate is half-way from the previous level to this one
+        J_prev = float(J_true[s][0]) if a == 0.0 else float(J_true[est.t < a][-1])
+        half = 0.5 * (J_prev + J_seg)
+        cross = np.nonzero((est.z[s] - half) * np.sign(J_seg - J_prev) >= 0.0)[0] if J_seg != J_prev else []
+        # upward reference steps whose half period lies in the second half of the segment
+        ups = cfg["t0"] + cfg["period"] * np.arange(0, 1000)
+        ups = ups[(ups >= a + 0.5 * (b - a)) & (ups + cfg["period"] / 2 <= min(b, t[-1]))]
+        over = [float(np.max(w[(t >= u) & (t < u + cfg["period"] / 2)]) - cfg["high"]) for u in ups]
+        segments.append({
+            "t_start": a, "t_end": min(b, float(est.t[-1])), "J_plant": J_seg,
+            "J_end": _mean(est.t, est.z, min(b, est.t[-1]) - 0.05, b),
+            "t_within_5pc_after_switch": t_within - a,
+            "max_error_from_0p3s": float(np.max(np.abs(est.z[late] / J_seg - 1.0))) if np.any(late) else float("nan"),
+            "t_half_after_switch": float(t_seg[cross[0]] - a) if len(cross) else float("nan"),
+            "overshoot": float(max(over)) if over else float("nan")})
+    out["metrics"]["str_switch"] = {"J_n": cfg["J_n"], "segments": segments}
+    for j, g in enumerate(segments):
+        when = (f"within 5 % {g['t_within_5pc_after_switch']:.3f} s after the switch" if j else
+                f"within 5 % from t = {g['t_within_5pc_after_switch']:.3f} s")
+        out["lines"].append(
+            f"{g['t_start']:.2f}-{g['t_end']:.2f} s, plant {g['J_plant']:.4g} kg m^2: identified {g['J_end']:.4g} "
+            f"({(g['J_end'] / g['J_plant'] - 1) * 100:+.1f} %) at the end, {when}, max error "
+            f"{g['max_error_from_0p3s'] * 100:.1f} % from 0.3 s on; upward steps overshoot by {g['overshoot']:.2f} rad/s")
+    path = getattr(rec, "path", None)
+    if path is not None:
+        from pathlib import Path
+
+        png = Path(str(path) + ".inertia.png")
+        plot_inertia_switch(recording_switch_run(scenario, rec), None, png,
+                            title=f"{scenario.title} (rig recording)")
+        out["lines"].append(f"Fig. 9-24 figure: {png.name}")
+
+
+def recording_switch_run(scenario, rec) -> dict:
+    """The arrays :func:`plot_inertia_switch` draws, from a ``str_inertia_switch`` recording
+    (``omega`` is the plant's 1 ms encoder speed, ``omega_hat`` the observer's)."""
+    est = rec.topic("speed_estimate")
+    shaft = rec.topic("shaft")
+    ref = rec.topic("speed_reference")
+    n = min(len(est.t), len(shaft.t))
+    return {"t": est.t[:n], "J_hat": est.z[:n], "J_true": plant_inertia(scenario, est.t[:n]),
+            "omega": np.interp(est.t[:n], shaft.t, shaft.velocity), "omega_hat": est.x[:n],
+            "omega_ref": np.interp(est.t[:n], ref.t, ref.velocity), "T_dis": est.y[:n]}
+
+
+def _im_identification(scenario, rec, t, w, cfg, out):
+    """Seed 001 Fig. 9-8 (scenario ``im_identification``): the T circuit the commissioning
+    node published at the end (``im_identification``) against the plant's machine file.
+
+    (Registered from this module because :mod:`drive_rig.analysis` imports its
+    :func:`register`; it reads only the bag and the scenario.)"""
+    from drive_control.identification_stage import CIRCUIT
+
+    status = ([s[0] for s in rec.topic("im_identification").status if s]
+              if rec.has("im_identification") else [])
+    final = [s for s in status if s["values"].get("phase") == "done"]
+    if not final:
+        last = status[-1]["message"] if status else "nothing published"
+        out["lines"].append(f"identification did not finish within {scenario.duration:.3g} s (last: {last}); "
+                            f"lengthen duration")
+        out["ok"] = False
+        return
+    v = final[-1]["values"]
+    plant = scenario.nodes["plant"].config
+    truth = load_machine_with_overrides(plant["machine"], plant.get("machine_overrides", "")).parameters
+    t_done = float(rec.topic("im_identification").t[[s["values"].get("phase") == "done" for s in status]][-1])
+    rows, m = [], {"t_done": t_done, "identified": {}, "classical": {}, "truth": {}, "error": {},
+                   "error_classical": {}}
+    for k in CIRCUIT:
+        x, xc, x0 = float(v[k]), float(v[f"{k}_classical"]), float(getattr(truth, k))
+        m["identified"][k], m["classical"][k], m["truth"][k] = x, xc, x0
+        m["error"][k], m["error_classical"][k] = x / x0 - 1.0, xc / x0 - 1.0
+        unit = "ohm" if k.startswith("R") else "mH"
+        f = 1.0 if unit == "ohm" else 1e3
+        rows.append(f"| {k} [{unit}] | {x0 * f:.5g} | {x * f:.5g} | {(x / x0 - 1) * 100:+.2f} % | "
+                    f"{xc * f:.5g} ({(xc / x0 - 1) * 100:+.1f} %) |")
+    for key in ("slip_nl", "omega_m_nl", "omega_m_lr_max", "V_locked", "f_test", "f_locked", "R_dc"):
+        m[key] = float(v[key])
+    out["metrics"]["im_identification"] = m
+    worst = max(CIRCUIT, key=lambda k: abs(m["error"][k]))
+    out["lines"].append(
+        f"identified T circuit after {t_done:.2f} s ({v['repeats']} periods of {v['n_per_period']} samples per AC "
+        f"test): worst error {worst} {m['error'][worst] * 100:+.2f} % against the machine file; textbook "
+        f"approximation Rr {m['error_classical']['Rr'] * 100:+.1f} %; no-load slip {m['slip_nl']:.2e}, rotor "
+        f"speed during the locked-rotor test at most {m['omega_m_lr_max']:.3g} rad/s")
+    out["table"] = "\n".join(["| parameter | machine file | identified | error | textbook approximation |",
+                              "|---|---|---|---|---|"] + rows)
+
+
 def register(analyses: dict) -> None:
     """Add this module's analyses to ``analyses`` (drive_rig.analysis._ANALYSES)."""
     analyses["dob"] = _dob
     analyses["instantaneous_speed"] = _instantaneous_speed
     analyses["str"] = _str
+    analyses["str_switch"] = _str_switch
+    analyses["im_identification"] = _im_identification
 
 
 # -- the inertia switch of Fig. 9-24 on the DC motor core -----------------------------------
-# The rig's plant cannot change its inertia during a run yet (that needs a plant feature);
-# this experiment runs the STR controller against the DC motor core directly, swapping in a
-# core with the other inertia (continuing from the same state) at the switch instants.
+# The rig runs it as the scenario str_inertia_switch (the plant's flywheel schedule,
+# drive_plant.load_machine.FlywheelCoupling); this core-level version runs the STR controller
+# against the DC motor core directly, swapping in a core with the other inertia (continuing
+# from the same state) at the switch instants, for the unit tests of the identifier.
 
 def inertia_switch_run(duration: float = 3.0, switch: tuple[float, float] = (1.0, 2.0), factor: float = 3.0,
                        identify: bool = True, dt: float = 1e-4, K: int = 50, M: int = 50,
@@ -196,8 +327,9 @@ def inertia_switch_run(duration: float = 3.0, switch: tuple[float, float] = (1.0
     return out
 
 
-def plot_inertia_switch(run: dict, out_png, run_fixed: dict | None = None):
-    """Fig. 9-24 on the rig's motor core: J_hat against the truth, speed, T_dis."""
+def plot_inertia_switch(run: dict, run_fixed: dict | None, out_png, title: str | None = None):
+    """Fig. 9-24: J_hat against the truth, speed, T_dis (a core run or
+    :func:`recording_switch_run` of a recording)."""
     from pathlib import Path
 
     import matplotlib
@@ -221,7 +353,8 @@ def plot_inertia_switch(run: dict, out_png, run_fixed: dict | None = None):
     for a in ax:
         a.grid(True, alpha=0.3)
         a.legend(fontsize=8, loc="upper right")
-    fig.suptitle("Inertia identification and STR, J_n -> 3 J_n -> J_n (seed 001 Fig. 9-24; DC motor core)")
+    fig.suptitle(title or "Inertia identification and STR, J_n -> 3 J_n -> J_n (seed 001 Fig. 9-24; DC motor core)",
+                 fontsize=10)
     fig.tight_layout()
     fig.savefig(Path(out_png), dpi=80)
     plt.close(fig)
@@ -384,9 +517,25 @@ def write_figures(out_dir) -> list:
     files = [plot_dob_comparison(recs, out_dir / "motion_dob_load_step.png"),
              plot_instantaneous_speed(iso, out_dir / "motion_instantaneous_speed.png",
                                       K=scenarios.parameters("instantaneous_speed")["K"], core=iso_core_run()),
-             plot_inertia_switch(inertia_switch_run(), out_dir / "motion_inertia_switch.png",
-                                 inertia_switch_run(identify=False))]
+             plot_inertia_switch(*_switch_recordings(tmp), out_dir / "motion_inertia_switch.png",
+                                 title="Inertia identification and STR, J_n -> 3 J_n -> J_n "
+                                       "(seed 001 Fig. 9-24; rig recording, str_inertia_switch)")]
     return files
+
+
+def _switch_recordings(tmp) -> tuple:
+    """The ``str_inertia_switch`` recordings, self-tuned and with fixed gains, as plot arrays."""
+    from . import scenarios
+    from .bagio import read_bag
+    from .experiment import run_composed
+
+    runs = []
+    for identify in (True, False):
+        sc = scenarios.make("str_inertia_switch", identify=identify)
+        bag = tmp / f"str_inertia_switch-{identify}"
+        run_composed(sc, bag)
+        runs.append(recording_switch_run(sc, read_bag(bag)))
+    return runs[0], runs[1]
 
 
 if __name__ == "__main__":   # python -m drive_rig.motion_analysis OUT_DIR

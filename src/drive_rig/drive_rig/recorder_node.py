@@ -27,6 +27,7 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 
+from drive_core.yamlio import safe_load as _yaml_load
 from drive_core.errors import RigError
 from drive_core.topics import TOPICS, ros_type, topic
 from drive_ros.qos import qos_for
@@ -60,7 +61,7 @@ class RecorderNode(Node):
         description = {}
         if desc_file:
             try:
-                description = yaml.safe_load(Path(desc_file).read_text()) or {}
+                description = _yaml_load(Path(desc_file).read_text()) or {}
             except OSError as exc:
                 raise RigError(f"recorder.description_file: cannot read {desc_file}: {exc}") from None
         keys = [k.strip() for k in self.get_parameter("topics").value.split(",") if k.strip()] \

@@ -52,8 +52,13 @@ EXECUTABLES = {
     ("drive_rig", "scenario"): "drive_rig.scenario_stage:ScenarioStage",
     ("drive_estimators", "im_observer"): "drive_estimators.im_observer_stage:IMObserverStage",
     ("drive_control", "robust_motion_controller"): "drive_control.robust_motion_stage:RobustMotionStage",
+    ("drive_control", "im_identification"): "drive_control.identification_stage:IdentificationStage",
     ("drive_estimators", "instantaneous_speed_observer"):
         "drive_estimators.instantaneous_speed_observer_stage:InstantaneousSpeedObserverStage",
+    ("drive_estimators", "brushless_identifier"):
+        "drive_estimators.brushless_identifier_stage:BrushlessIdentifierStage",
+    ("drive_estimators", "brushless_sensorless"):
+        "drive_estimators.brushless_sensorless_stage:BrushlessSensorlessStage",
 }
 
 # the DC rig's nodes by name
@@ -77,6 +82,9 @@ class Scenario:
     nodes: dict[str, NodeSpec]
     parameters: dict = field(default_factory=dict)   # the factory arguments used
     analysis: dict = field(default_factory=dict)     # what to compute from the recording
+    #: composed runs record every periodic topic at every N-th period only (event topics such
+    #: as protection_status always); 1 records everything (drive_rig.composed.DecimatedSink)
+    record_every: int = 1
 
     def stages(self):
         """Instantiate every node's stage (the composed run)."""
@@ -100,6 +108,7 @@ class Scenario:
             "nodes": {name: {"package": n.package, "executable": n.executable, "parameters": n.config}
                       for name, n in self.nodes.items()},
             "analysis": self.analysis,
+            "record_every": self.record_every,
             "project_version": __version__,
         }
 
@@ -325,8 +334,7 @@ def str_inertia(inertia_factor: float = 3.0, low: float = 100.0, high: float = 2
     """Seed 001 Figs. 9-23/9-24: self-tuning speed control identifies a plant inertia of inertia_factor x J_n (T2 = dt, T1 = K dt, window M).
 
     The plant's inertia is ``inertia_factor`` times the nominal one the controller starts
-    from (a constant override: a switch *during* the run needs a plant feature, see
-    docs/motion_observers.md); the speed reference is a square wave between ``low`` and
+    from (a constant override; the switch during a run is ``str_inertia_switch``); the speed reference is a square wave between ``low`` and
     ``high`` (the excitation the identifier needs), under a constant ``load``. With
     ``identify`` false the controller keeps the nominal gains (the comparison).
     """
@@ -350,6 +358,41 @@ def str_inertia(inertia_factor: float = 3.0, low: float = 100.0, high: float = 2
                     duration=duration, nodes=nodes, parameters=_args(),
                     analysis={"str": {"J_n": J_n, "J_plant": inertia_factor * J_n, "t0": 0.05, "period": period,
                                       "high": high}})
+
+
+@scenario
+def str_inertia_switch(factor: float = 3.0, t_up: float = 1.0, t_down: float = 2.0, identify: bool = True,
+                       coupling: str = "speed", low: float = 100.0, high: float = 200.0, period: float = 0.2,
+                       load: float = 0.3, K: int = 50, M: int = 50, duration: float = 3.0, dt: float = 1e-4,
+                       seed: int = 0, machine: str = "festo_emms_as_70") -> Scenario:
+    """Seed 001 Fig. 9-24: the plant's inertia switches J_n -> factor x J_n (at t_up) -> J_n (at t_down) under self-tuning speed control.
+
+    The DC plant's load side couples a flywheel of ``(factor - 1) J_n`` from ``t_up`` to
+    ``t_down`` (``J_extra_profile``; ``coupling`` speed: synchronised, the speed is
+    continuous; momentum: a flywheel at rest, angular momentum conserved). Otherwise
+    ``str_inertia`` with a J_n plant: T2 = ``dt``, T1 = ``K dt``, window ``M``, square-wave
+    speed reference, constant ``load``; ``identify`` false keeps the nominal gains.
+    """
+    if not 0.0 < t_up < t_down:
+        raise ParameterError(f"scenario str_inertia_switch: need 0 < t_up < t_down, got {t_up!r}, {t_down!r}")
+    if not factor >= 1.0:
+        raise ParameterError(f"scenario str_inertia_switch: factor must be >= 1 (a flywheel adds inertia), "
+                             f"got {factor!r}")
+    base = str_inertia(inertia_factor=1.0, low=low, high=high, period=period, load=load, K=K, M=M,
+                       identify=identify, duration=duration, dt=dt, seed=seed, machine=machine)
+    J_n = base.analysis["str"]["J_n"]
+    profile = {"kind": "steps", "points": [[0.0, 0.0], [t_up, (factor - 1.0) * J_n], [t_down, 0.0]]}
+    nodes = dict(base.nodes)
+    plant = nodes["plant"]
+    nodes["plant"] = NodeSpec(plant.package, plant.executable, plant.stage,
+                              config={**plant.config, "J_extra_profile": json.dumps(profile),
+                                      "J_extra_coupling": coupling})
+    return Scenario(name="str_inertia_switch",
+                    title=f"Self-tuning speed control, plant inertia J_n -> {factor:g} J_n -> J_n "
+                          f"({'identified' if identify else 'fixed nominal gains'}), T1 = {K * dt * 1e3:g} ms, M = {M}",
+                    duration=duration, nodes=nodes, parameters=_args(),
+                    analysis={"str_switch": {"J_n": J_n, "factor": factor, "switches": [t_up, t_down],
+                                             "t0": 0.05, "period": period, "low": low, "high": high}})
 
 
 @scenario
@@ -432,7 +475,7 @@ def _im_rig(name: str, title: str, *, duration: float, dt: float, seed: int, mac
             estimator: str = "global", energy_meter: bool = True, thermal: bool = True,
             deep_bar: bool = True, gains: dict | None = None, plant_extra: dict | None = None,
             controller_extra: dict | None = None, parameters: dict | None = None,
-            analysis: dict | None = None) -> Scenario:
+            analysis: dict | None = None, record_every: int = 1) -> Scenario:
     """Assemble the IM rig: plant (IM + inverter + dynamo), sensorless IRFOC, supervisor, scenario."""
     common = {"dt": dt}
     ctrl = {**common, "machine": machine, "estimator": estimator, **(controller_extra or {})}
@@ -452,7 +495,56 @@ def _im_rig(name: str, title: str, *, duration: float, dt: float, seed: int, mac
     }
     nodes = {n: NodeSpec(pkg, exe, EXECUTABLES[(pkg, exe)], config=c) for n, (pkg, exe, c) in cfg.items()}
     return Scenario(name=name, title=title, duration=duration, nodes=nodes,
-                    parameters=parameters or {}, analysis=analysis or {})
+                    parameters=parameters or {}, analysis=analysis or {}, record_every=record_every)
+
+
+@scenario
+def im_identification(repeats: int = 20, n_per_period: int = 167, f_test: float = 50.0, f_locked: float = 0.0,
+                      t_ramp: float = 0.5, t_settle_noload: float = 0.5, t_settle_locked: float = 1.0,
+                      t_dc_check: float = 0.1, t_dc_record: float = 0.05, dc_tolerance: float = 1e-3,
+                      dead_time: float = 2e-6, V_device: float = 1.0, deep_bar: bool = True,
+                      thermal: bool = False, duration: float = 0.0, seed: int = 0,
+                      machine: str = "aeg_eam90sy4") -> Scenario:
+    """Seed 001 Fig. 9-8: the drive identifies its induction motor's T circuit (DC, single-phase locked-rotor and no-load tests) as a commissioning routine.
+
+    The ``im_identification`` node takes the controller's place (no IRFOC): it drives the
+    plant through ``voltage_command`` and reads ``phase_currents``, ``phase_voltages`` and the
+    encoder angle; ``n_per_period`` samples per period of ``f_test`` set the rig's period,
+    ``repeats`` periods are averaged per AC test (the seed: 167 and 120), ``f_locked`` > 0
+    runs the locked-rotor test at that frequency. The plant's inverter has ``dead_time`` [s]
+    and ``V_device`` [V] on. ``duration`` 0 gives the sequence's length with the DC tests
+    settling within 1.5 s (or 15 check windows) each and the V/f ramp back to standstill (the
+    analysis says so if the identification did not finish).
+    """
+    dt = round(1e9 / (f_test * n_per_period)) * 1e-9
+    settings = {"repeats": repeats, "n_per_period": n_per_period, "f_test": f_test, "t_ramp": t_ramp,
+                "t_settle_noload": t_settle_noload, "t_settle_locked": t_settle_locked,
+                "t_dc_check": t_dc_check, "t_dc_record": t_dc_record, "dc_tolerance": dc_tolerance}
+    if f_locked > 0.0:
+        settings["f_locked"] = f_locked
+    if duration <= 0.0:
+        f_lr = f_locked if f_locked > 0.0 else f_test
+        duration = (2 * max(1.5, 15 * t_dc_check) + (3 + repeats) / f_lr + t_settle_locked
+                    + 2 * t_ramp + t_settle_noload + repeats / f_test + 0.1)
+    # a whole number of the rig's (integer-ns) periods: the graph's plant stops at the first
+    # t_k >= duration, the composed run after round(duration / dt) periods
+    dt_ns = round(dt * 1e9)
+    duration = math.ceil(round(duration * 1e9) / dt_ns) * dt_ns * 1e-9
+    # the machine file's YAML reader takes 2e-6 for a string: write the numbers in full
+    overrides = f'{{"converter": {{"dead_time": {dead_time:.12f}, "V_device": {V_device:.12f}}}}}'
+    base = _im_rig("im_identification", "", duration=duration, dt=dt, seed=seed, machine=machine,
+                   speed_profile={"kind": "constant", "value": 0.0},
+                   load_profile={"kind": "constant", "value": 0.0},
+                   deep_bar=deep_bar, thermal=thermal, plant_extra={"machine_overrides": overrides})
+    nodes = dict(base.nodes)
+    nodes["controller"] = NodeSpec("drive_control", "im_identification",
+                                   EXECUTABLES[("drive_control", "im_identification")],
+                                   config={"dt": dt, "machine": machine, "settings": json.dumps(settings)})
+    return Scenario(name="im_identification",
+                    title=f"IM self-commissioning (seed 001 Fig. 9-8): DC, single-phase locked-rotor and "
+                          f"no-load tests, {n_per_period} samples/period, {repeats} periods averaged",
+                    duration=duration, nodes=nodes, parameters=_args(),
+                    analysis={"im_identification": {}})
 
 
 @scenario
@@ -568,7 +660,7 @@ def im_acceleration(variant: str = "full", adaptation: str = "lead", speed: floa
 @scenario
 def im_steady_state(thermal_model: bool = True, thermal_time_scale: float = 1.0, speed: float = 1000 * RPM,
                     load: float = 3.35, duration: float = 4000.0, dt: float = 2e-4, seed: int = 0,
-                    machine: str = "aeg_eam90sy4") -> Scenario:
+                    machine: str = "aeg_eam90sy4", record_every: int = 0) -> Scenario:
     """Induction motor steady state (seed 000 section VI.B, Fig. 10): 1000 r/min at half rated load while the motor heats, with and without the thermal model.
 
     The bank gives ``load`` N m at the target (proportional to speed) from the start; the
@@ -580,11 +672,19 @@ def im_steady_state(thermal_model: bool = True, thermal_time_scale: float = 1.0,
     steady state, as long as the electrical and speed dynamics (< 0.3 s) stay fast against
     the scaled time constants (265 s / k, 1543 s / k); the thermal steps (plant 0.1 s,
     estimator 1 s) scale with 1/k too. ``-p thermal_time_scale=100 -p duration=40`` is the
-    4000 s experiment in 40 s of simulated time. Findings: speed error and its drift,
-    temperatures measured and estimated.
+    4000 s experiment in 40 s of simulated time; the default is the unscaled 4000 s run
+    (thermal capacitances of the machine file), meant for ``rig run --composed``.
+    ``record_every`` N: a composed run records the periodic topics at every N-th period only
+    (the bag's description and ``rig.recording`` say so); 0 (default): every period for runs
+    up to 60 s, every 10 ms (``round(0.01 / dt)`` periods) for longer ones. Findings: speed
+    error and its drift, temperatures measured and estimated.
     """
     if not thermal_time_scale >= 1.0:
         raise ParameterError(f"scenario im_steady_state: thermal_time_scale must be >= 1, got {thermal_time_scale!r}")
+    if isinstance(record_every, bool) or not isinstance(record_every, int) or record_every < 0:
+        raise ParameterError(f"scenario im_steady_state: record_every must be an integer >= 0, got {record_every!r}")
+    if record_every == 0:
+        record_every = 1 if duration <= 60.0 else max(1, round(0.01 / dt))
     from drive_core.im_params import ThermalParams
 
     base = ThermalParams()
@@ -603,7 +703,8 @@ def im_steady_state(thermal_model: bool = True, thermal_time_scale: float = 1.0,
                    load_speed_gain={"kind": "constant", "value": load / speed},
                    parameters=_args(),
                    analysis={"im_steady_state": {"speed": speed, "t_settled": 1.0,
-                                                 "time_scale": thermal_time_scale}})
+                                                 "time_scale": thermal_time_scale}},
+                   record_every=record_every)
 
 
 # -- the PMSM rig of seed 003 (issue 4) -------------------------------------------------------
@@ -808,8 +909,7 @@ def pmsm_torque_constant_heating(identified: bool = True, torque: float = 8.0, s
                              f"got {torque!r}, {speed!r}")
     nodes = _pmsm_compensation_rig(
         speed_profile={"kind": "constant", "value": 0.0}, load=0.0, torque_control="classical",
-        # tau = 0.3 s: the heating is slow. Speed 60 rad/s: the Fourier estimator's 12th-harmonic
-        # adaptation loses stability near 200 rad/s (docs/pmsm.md, experiment 6)
+        # tau = 0.3 s for the estimator: the heating is slow
         cogging_compensation=False, harmonics=True, cogging=True, omega0=0.0, design_speed=speed, tau=0.3,
         omega_w=20.0, encoder_cpr=encoder_cpr, dt=dt, seed=seed, machine=machine)
     plant, ctrl, est, sc = (nodes[k] for k in ("plant", "controller", "pmsm_flux_estimator", "scenario"))
@@ -829,3 +929,94 @@ def pmsm_torque_constant_heating(identified: bool = True, torque: float = 8.0, s
                     duration=duration, nodes=nodes, parameters=_args(),
                     analysis={"pmsm_kt_heating": {"torque": torque, "thermal_speedup": thermal_speedup,
                                                   "window": 0.2, "t_start": 0.1}})
+
+
+# -- seed 001 §9.2.1 / §9.3.1 on the PMSM rig (issue 4, experiment 5; sensorless estimators) --
+
+def _pmsm_with_estimator(base: Scenario, node: str, config: dict, *, omega0: float,
+                         speed_profile: dict, encoder_cpr: int, dead_time: float = 0.0) -> dict:
+    """The nodes of ``base`` (a pmsm_speed_step) with the plant started at ``omega0``, the
+    given speed profile, the plant's encoder at ``encoder_cpr`` counts/rev, its inverter's
+    ``dead_time`` [s], and ``node`` added."""
+    nodes = dict(base.nodes)
+    plant, sc = nodes["plant"], nodes["scenario"]
+    ovr = {"sensors": {"encoder_cpr": encoder_cpr}}
+    if dead_time:
+        ovr["converter"] = {"dead_time": dead_time}
+    import yaml     # the overrides are read as YAML, which takes JSON's 1e-06 for a string
+
+    nodes["plant"] = NodeSpec(plant.package, plant.executable, plant.stage, config={
+        **plant.config, "omega0": omega0,
+        "machine_overrides": yaml.safe_dump(ovr, default_flow_style=True).strip()})
+    nodes["scenario"] = NodeSpec(sc.package, sc.executable, sc.stage,
+                                 config={**sc.config, "speed_profile": json.dumps(speed_profile)})
+    nodes[node] = NodeSpec("drive_estimators", node, EXECUTABLES[("drive_estimators", node)], config=config)
+    return nodes
+
+
+@scenario
+def pmsm_identification(speed: float = 100.0, load: float = 7.46, duration: float = 1.0,
+                        L0_factor: float = 1.3, Ke0_factor: float = 0.8, mras_tau: float = 0.05,
+                        str_memory: float = 0.1, design_speed: float = 100.0, design_current: float = 8.0,
+                        harmonics: bool = True, cogging: bool = True, encoder_cpr: int = 1048576,
+                        dead_time: float = 0.0, voltage: str = "applied", window: float = 0.2,
+                        dt: float = 1e-4, seed: int = 0, machine: str = "grcar_pmac") -> Scenario:
+    """PMSM identification of L and K_e (seed 001 Figs. 9-2..9-5): the STR (9.4) and MRAS (9.5)-(9.9) identifiers at one speed and load.
+
+    The pmsm_speed_step FOC (i_d = 0, encoder) with the plant started at ``speed`` [rad/s]
+    (constant reference) against ``load`` N m of the DC load machine (default 7.46 N m:
+    i_q = 13 A, the seed's heavy load; 1.49 N m gives its 2.6 A), the ``brushless_identifier``
+    node starting both identifiers at ``L0_factor`` x Lq and ``Ke0_factor`` x psi_pm.
+    Estimates averaged over the last ``window`` s against the plant's L and its K_e = psi_pm at
+    the recorded magnet temperature. ``dead_time`` [s] puts the inverter's dead time on (the
+    plant's applied voltage then differs from the command); ``voltage`` = ``commanded``
+    makes the identifiers use the controller's voltage command, as a drive without voltage
+    sensors does, instead of the applied voltage. The grid of experiment 5 is
+    ``python -m drive_rig.brushless_analysis grid``.
+    """
+    base = pmsm_speed_step(speed=speed, t_step=0.0, load=load, harmonics=harmonics, cogging=cogging,
+                           duration=duration, dt=dt, seed=seed, machine=machine)
+    nodes = _pmsm_with_estimator(
+        base, "brushless_identifier",
+        {"dt": dt, "machine": machine, "L0_factor": L0_factor, "Ke0_factor": Ke0_factor,
+         "mras_tau": mras_tau, "str_memory": str_memory, "design_speed": design_speed,
+         "design_current": design_current, "voltage": voltage},
+        omega0=speed, speed_profile={"kind": "constant", "value": speed}, encoder_cpr=encoder_cpr,
+        dead_time=dead_time)
+    return Scenario(name="pmsm_identification",
+                    title=f"PMSM identification of L and K_e (seed 001 Figs. 9-2..9-5) at {speed:g} rad/s, "
+                          f"load {load:g} N m, {voltage} voltage"
+                          f"{f', dead time {dead_time * 1e6:g} us' if dead_time else ''}",
+                    duration=duration, nodes=nodes, parameters=_args(),
+                    analysis={"pmsm_identification": {"window": window}})
+
+
+@scenario
+def pmsm_sensorless_estimation(speed: float = 100.0, t_ramp: float = 0.4, load: float = 1.9,
+                               theta0: float = -1.5, L_factor: float = 1.0,
+                               R_factor: float = 1.0, Ke_factor: float = 1.0, duration: float = 0.8,
+                               harmonics: bool = True, cogging: bool = True, encoder_cpr: int = 1048576,
+                               dt: float = 1e-4, seed: int = 0, machine: str = "grcar_pmac") -> Scenario:
+    """PMSM sensorless angle estimation (seed 001 §9.3.1, Figs. 9-12/9-13): voltage-model (9.16)-(9.18) and current-model (9.19)-(9.23) estimators open loop beside the encoder.
+
+    The pmsm_speed_step FOC on the encoder, the reference ramped 0 -> ``speed`` over
+    [0.05, 0.05 + ``t_ramp``] s under ``load`` N m, and the ``brushless_sensorless`` node, which
+    uses no shaft sensor, started at the electrical angle ``theta0`` [rad] while the rotor
+    stands at 0 (the plant starts at the encoder's zero: the angle is unknown to the
+    estimators). The recording compares both estimates with the encoder
+    (angle error against speed, start-up, steady state). ``L_factor``, ``R_factor``,
+    ``Ke_factor`` detune the estimators' models.
+    """
+    base = pmsm_speed_step(speed=speed, t_step=0.0, load=load, harmonics=harmonics, cogging=cogging,
+                           duration=duration, dt=dt, seed=seed, machine=machine)
+    nodes = _pmsm_with_estimator(
+        base, "brushless_sensorless",
+        {"dt": dt, "machine": machine, "theta0": theta0, "L_factor": L_factor, "R_factor": R_factor,
+         "Ke_factor": Ke_factor},
+        omega0=0.0, speed_profile={"kind": "ramp", "t0": 0.05, "t1": 0.05 + t_ramp, "v0": 0.0, "v1": speed},
+        encoder_cpr=encoder_cpr)
+    return Scenario(name="pmsm_sensorless_estimation",
+                    title=f"PMSM sensorless angle estimation (seed 001 §9.3.1): ramp to {speed:g} rad/s, "
+                          f"load {load:g} N m, estimators open loop",
+                    duration=duration, nodes=nodes, parameters=_args(),
+                    analysis={"pmsm_sensorless": {"t_ramp_end": 0.05 + t_ramp}})

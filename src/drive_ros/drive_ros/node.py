@@ -219,7 +219,8 @@ class StageNode(Node):
         if not self.master:
             return False
         duration = self.shell["duration"]
-        if duration > 0 and t_k >= int(round(duration * 1e9)):
+        # the same number of periods as a composed run: round(duration / dt)
+        if duration > 0 and t_k >= int(round(duration * 1e9 / self.stage.dt_ns)) * self.stage.dt_ns:
             self.finished = True
             self.health = (self.health[0], f"finished at t = {t_k * 1e-9:.6f} s" if self.health[0] == OK
                            else self.health[1])
