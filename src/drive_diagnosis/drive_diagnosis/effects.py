@@ -272,6 +272,11 @@ class SensorGain(Effect):
     params = ("c",)
     signature = "every current-proportional term off by one factor, back-EMF right: i_meas = g i"
 
+    def applicable(self, ctx):
+        # without voltages a gain is the same signature as a torque-constant error (M: T_e);
+        # that case is named back_emf_error (docs/diagnosis.md, "Limits")
+        return ctx.sig.has_voltage
+
     def regressors(self, ctx):
         a = ctx.a
         P = ctx.P

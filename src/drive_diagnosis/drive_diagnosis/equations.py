@@ -33,7 +33,6 @@ the unfiltered equation while the noise above the band drops out.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np

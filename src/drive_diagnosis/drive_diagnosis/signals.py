@@ -34,6 +34,7 @@ import numpy as np
 
 from drive_core.errors import RigError
 from drive_core.machines import MachineSpec, load_machine
+from drive_core.yamlio import safe_load
 
 USED_TOPICS = ("phase_currents", "phase_voltages", "voltage_command", "shaft", "load_torque_command",
                "temperature_stator", "temperature_rotor", "description")
@@ -135,8 +136,7 @@ def nominal_model(rec, model_file: str | Path | None = None) -> NominalModel:
         mf = Path(model_file)
         side = mf.with_name(mf.stem + ".extras.yaml")
         if side.exists():
-            import yaml
-            extras_map = yaml.safe_load(side.read_text())
+            extras_map = safe_load(side.read_text())
     else:
         spec = rec.machine
         if spec is None:
