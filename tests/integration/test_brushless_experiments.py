@@ -95,3 +95,41 @@ def test_brushless_nodes_in_the_graph_give_the_composed_samples(tmp_path):
                                  ("sensorless_current_model", "y"), ("shaft", "velocity")],
                                 tolerance=1e-12)
     assert report.ok, str(report)
+
+
+@pytest.mark.slow
+def test_speed_loop_closed_on_the_sensorless_estimate(tmp_path):
+    """Issue 4: the FOC on the estimate (angle_source), encoder for verification only. The
+    voltage model (type-2 angle loop) carries the ramp and the current-limited step 100 -> 150
+    rad/s; the current model (two first-order loops) carries the ramp but loses lock on the
+    step: its speed lags by a / K_omega under the step's acceleration, the angle error then
+    weakens the torque and the loop runs away (the speed estimate falls behind the rotor)."""
+    m = {}
+    for est in ("voltage_model", "current_model"):
+        sc = scenarios.make("pmsm_sensorless_speed_step", estimator=est)
+        run_composed(sc, tmp_path / est)
+        m[est] = analyse(sc, tmp_path / est)["metrics"]["pmsm_sensorless"][f"sensorless_{est}"]
+    for est, r in m.items():            # ramp and constant speed under load: both hold
+        assert abs(r["loop_speed_mean_error"]) < 0.05 and r["steady_rms_error"] < 0.005, (est, r)
+        assert r["ramp_max_error"] < 0.2, (est, r)
+    vm, cm = m["voltage_model"], m["current_model"]
+    assert abs(vm["final_speed_error"]) < 0.05 and vm["final_rms_angle_error"] < 0.005, vm
+    assert vm["step_overshoot_pct"] < 20.0 and vm["step_max_angle_error"] < 0.5, vm
+    assert cm["final_rms_angle_error"] > 0.5 and abs(cm["final_speed_error"]) > 50.0, cm
+
+
+@pytest.mark.integration
+def test_sensorless_speed_loop_in_the_graph_gives_the_composed_samples(tmp_path):
+    """The loop closed on the current-model estimate with the controller and the estimator as
+    real ROS processes (the lag-1 estimate input crosses the graph)."""
+    sc = scenarios.make("pmsm_sensorless_speed_step", estimator="current_model", duration=0.1)
+    g = run_graph(sc, tmp_path / "graph", log_dir=tmp_path / "logs", timeout=300)
+    assert "recorder: complete" in g.recorder_report, g.recorder_report
+    rec = read_bag(tmp_path / "graph")
+    run_composed(sc, tmp_path / "composed")
+    report = compare_recordings(rec, read_bag(tmp_path / "composed"),
+                                [("sensorless_current_model", "x"), ("sensorless_current_model", "y"),
+                                 ("voltage_command", "x"), ("shaft", "velocity")], tolerance=1e-12)
+    assert report.ok, str(report)
+    sh = rec.topic("shaft")
+    assert sh.velocity[-1] > 5.0            # started on the estimate, following the ramp

@@ -202,3 +202,44 @@ def test_non_finite_current_is_a_fault_and_bad_parameters_are_refused():
         make(machine="festo_emms_as_70")
     with pytest.raises(ParameterError, match="estimator_period"):
         make(estimator_period=0.0)
+
+
+def test_mras_speed_source_lag1_and_d_axis_prbs():
+    """speed_source = mras: the speed PI's feedback is the MRAS speed of t_{k-1} (0 at k = 0),
+    a lost estimate is a fault; prbs_amplitude adds +-A to i_d*, reproducible from the seed."""
+    from drive_control.irfoc_stage import PRBS
+
+    stage = make(speed_source="mras", use_protection=False, estimator="none")
+    assert {i.key: i.lag for i in stage.inputs_used()}["mras_estimate"] == 1
+    assert "mras_estimate" not in [i.key for i in make().inputs_used()]
+    cur = {"x": 0.0, "y": 0.0, "z": 0.0}
+    ref = {"velocity": 50.0}
+    stage.step(0, 0, {"phase_currents": cur, "speed_reference": ref, "shaft": None})
+    assert stage.last_output.i_q_ref > 0.0          # k = 0: the MRAS's initial 0 rad/s
+    # the feedback is the estimate: at 50 rad/s (the reference) the speed PI gets no error,
+    # so i_q* stays at its integral; at 80 rad/s it is driven negative
+    a = make(speed_source="mras", use_protection=False, estimator="none")
+    b = make(speed_source="mras", use_protection=False, estimator="none")
+    out_a = a.step(1, DT_NS, {"phase_currents": cur, "speed_reference": ref,
+                              "mras_estimate": {"x": 50.0, "y": 0.0, "z": 0.0}})
+    out_b = b.step(1, DT_NS, {"phase_currents": cur, "speed_reference": ref,
+                              "mras_estimate": {"x": 80.0, "y": 0.0, "z": 0.0}})
+    assert out_a["current_reference"]["y"] == pytest.approx(0.0, abs=1e-12)
+    assert out_b["current_reference"]["y"] < 0.0
+    out = a.step(2, 2 * DT_NS, {"phase_currents": cur, "speed_reference": ref})
+    assert math.isnan(out["voltage_command"]["x"]) and "mras_estimate" in a.faults[-1]
+    # the PRBS: +-A, constant over a switching period, the same sequence from the same seed
+    s1, s2 = PRBS(0.5, 0.01, 3), PRBS(0.5, 0.01, 3)
+    v = [s1.value(k * 1e-3) for k in range(400)]
+    assert set(v) == {0.5, -0.5} and v == [s2.value(k * 1e-3) for k in range(400)]
+    assert all(len(set(v[10 * n:10 * n + 10])) == 1 for n in range(40))
+    plain = make(estimator="none", use_protection=False)
+    exc = make(estimator="none", use_protection=False, prbs_amplitude=0.5, prbs_period=0.01, prbs_seed=3)
+    for k in range(3):
+        o0 = plain.step(k, k * DT_NS, {"phase_currents": cur, "speed_reference": ref})
+        o1 = exc.step(k, k * DT_NS, {"phase_currents": cur, "speed_reference": ref})
+        assert o1["current_reference"]["x"] - o0["current_reference"]["x"] == pytest.approx(s1.value(k * DT))
+    with pytest.raises(ParameterError, match="speed_source"):
+        make(speed_source="encoder")
+    with pytest.raises(ParameterError, match="prbs_period"):
+        make(prbs_amplitude=0.5, prbs_period=0.0)

@@ -110,6 +110,38 @@ def test_stage_disable_fault_and_outputs():
         PMSMFOCStage({"dt": DT, "machine": "aeg_eam90sy4"})
 
 
+def test_stage_sensorless_angle_source_lag1_initial_value_and_lost_estimate():
+    """angle_source = current_model: theta_e and omega^ from the estimate of t_{k-1} (advanced
+    by p omega^ dt), the estimator's initial value at k = 0, the shaft not used, a lost
+    estimate a fault (NaN command)."""
+    stage = PMSMFOCStage({"dt": DT, "angle_source": "current_model", "estimate_theta0": 0.4,
+                          "use_protection": False})
+    assert [i.key for i in stage.inputs_used()] == ["phase_currents", "speed_reference",
+                                                    "sensorless_current_model"]
+    assert {i.key: i.lag for i in stage.INPUTS}["sensorless_current_model"] == 1
+    cur = {"x": 0.0, "y": 0.0, "z": 0.0}
+    ref = {"position": None, "velocity": 50.0, "effort": None}
+    stage.step(0, 0, {"phase_currents": cur, "speed_reference": ref})
+    p = stage.spec.parameters.p
+    assert stage.last_output.theta_e == pytest.approx(0.4) and stage.last_output.omega_m == 0.0
+    est = {"x": 1.0, "y": 20.0, "z": 0.0}
+    stage.step(1, stage.dt_ns, {"phase_currents": cur, "speed_reference": ref, "sensorless_current_model": est})
+    assert stage.last_output.theta_e == pytest.approx(1.0 + p * 20.0 * DT)
+    assert stage.last_output.omega_m == 20.0
+    # the encoder is ignored: a shaft message changes nothing
+    a = stage.step(2, 2 * stage.dt_ns, {"phase_currents": cur, "speed_reference": ref,
+                                        "sensorless_current_model": est,
+                                        "shaft": {"position": 3.0, "velocity": 99.0, "effort": None}})
+    assert stage.last_output.theta_e == pytest.approx(1.0 + p * 20.0 * DT)
+    out = stage.step(3, 3 * stage.dt_ns, {"phase_currents": cur, "speed_reference": ref})
+    assert math.isnan(out["voltage_command"]["x"]) and "sensorless_current_model" in stage.faults[-1]
+    assert stage.core.speed_pi.integral == 0.0 and math.isfinite(a["voltage_command"]["x"])
+    with pytest.raises(ParameterError, match="angle_source"):
+        PMSMFOCStage({"dt": DT, "angle_source": "hall"})
+    with pytest.raises(ParameterError, match="cogging_compensation"):
+        PMSMFOCStage({"dt": DT, "angle_source": "voltage_model", "cogging_compensation": True})
+
+
 # ------------------------------------------------------------------ closed loop (composed)
 
 DURATION = 0.5

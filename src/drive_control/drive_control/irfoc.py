@@ -714,7 +714,8 @@ class IRFOCController:
 
     def compute_output(self, t: float, omega_ref: float, i_a: float, i_b: float, i_c: float,
                        dt: float, i_q_limit: float | None = None, V_dc: float | None = None,
-                       omega_meas: float | None = None, i_s_limit: float | None = None) -> IRFOCOutput:
+                       omega_meas: float | None = None, i_s_limit: float | None = None,
+                       omega_fb: float | None = None, i_d_excitation: float = 0.0) -> IRFOCOutput:
         """Voltage reference for the period ``[t, t + dt)``; the state is not changed.
 
         Parameters
@@ -737,6 +738,13 @@ class IRFOCController:
         i_s_limit : float, optional
             The protection's stator-current *vector* limit [A amplitude]: ``i_q*`` is capped at
             ``sqrt(i_s_limit^2 - i_d*^2)`` (default ``config.i_max``).
+        omega_fb : float, optional
+            Speed feedback of the speed PI [rad/s mechanical] (default: the simulated motor's
+            ``omega_est``; e.g. seed 001's MRAS estimate (9.26), Fig. 9-15). The simulated
+            motor, the field weakening and the flux angle keep their own estimate.
+        i_d_excitation : float, optional
+            Added to the flux PI's ``i_d*`` [A]: a persistently exciting d-axis component
+            (seed 001 (9.27)-(9.31)), default 0.
 
         Returns
         -------
@@ -758,6 +766,7 @@ class IRFOCController:
         if not V_dc > 0.0:
             raise InputError(f"IRFOCController.V_dc: must be > 0 V, got {V_dc!r}")
         w_meas = math.nan if omega_meas is None else _finite("IRFOCController.omega_meas", omega_meas)
+        d_id = _finite("IRFOCController.i_d_excitation", i_d_excitation)
 
         m = self.motor
         s = m.state
@@ -769,13 +778,14 @@ class IRFOCController:
         w_est = s.omega_m
         imr_ref = flux_reference(w_est, c.imr_rated, c.omega_base)     # field weakening
         e_flux = imr_ref - s.imr
-        i_d_ref = self.flux_pi.compute_output(e_flux)                   # flux PI -> i_d*
+        i_d_pi = self.flux_pi.compute_output(e_flux)                    # flux PI -> i_d*
+        i_d_ref = i_d_pi + d_id
         # the protection limits the stator current vector (seed 000: "iq limited to its rated
         # value" with the flux current kept): i_q gets what the vector limit leaves after i_d*
         i_vec = c.i_max if i_s_limit is None else min(c.i_max, max(_finite("IRFOCController.i_s_limit",
                                                                           i_s_limit), 0.0))
         iq_cap = min(i_q_lim, math.sqrt(max(i_vec ** 2 - i_d_ref ** 2, 0.0)))
-        e_speed = omega_ref - w_est
+        e_speed = omega_ref - (w_est if omega_fb is None else _finite("IRFOCController.omega_fb", omega_fb))
         # optional load feed-forward: the torque the estimated load needs, from (1e)
         i_q_ff = T_L / (m.Kt * max(s.imr, c.imr_rated * 0.2)) if c.load_feedforward else 0.0
         i_q_ff = min(max(i_q_ff, -iq_cap), iq_cap)
@@ -798,7 +808,7 @@ class IRFOCController:
 
         u_al, u_be = inverse_park(u_d, u_q, theta_out)
         v_a, v_b, v_c = inverse_clarke(u_al, u_be)
-        self._pending = dict(e_flux=e_flux, i_d_ref=i_d_ref, e_speed=e_speed, i_q_ref=i_q_ref,
+        self._pending = dict(e_flux=e_flux, i_d_pi=i_d_pi, e_speed=e_speed, i_q_ref=i_q_ref,
                              i_q_ff=i_q_ff,
                              e_d=e_d, e_q=e_q, u_d_ff=u_d_ff, u_q_ff=u_q_ff, theta_out=theta_out,
                              u_d=u_d, u_q=u_q, dt=dt)
@@ -835,7 +845,7 @@ class IRFOCController:
             u_al = _finite("IRFOCController.u_alpha", u_alpha)
             u_be = _finite("IRFOCController.u_beta", u_beta)
             u_d, u_q = park(u_al, u_be, p["theta_out"])
-        self.flux_pi.update(dt, p["e_flux"], p["i_d_ref"])
+        self.flux_pi.update(dt, p["e_flux"], p["i_d_pi"])
         self.speed_pi.update(dt, p["e_speed"], p["i_q_ref"] - p["i_q_ff"])
         self.id_pi.update(dt, p["e_d"], u_d - p["u_d_ff"])
         self.iq_pi.update(dt, p["e_q"], u_q - p["u_q_ff"])

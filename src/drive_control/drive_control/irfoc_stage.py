@@ -36,6 +36,16 @@ Outputs stamped ``t_k``:
 * ``im_parameter_estimate``: ``x``, ``y`` = the estimator's stator and rotor temperatures
   [degC], ``z`` = the ``Rr`` [ohm] given to the simulated motor.
 
+``speed_source`` = ``mras`` closes the speed loop on seed 001's MRAS speed estimate (9.26)
+(Fig. 9-15) of the ``im_observer`` node instead of the simulated motor's: ``mras_estimate``
+stamped ``t_{k-1}`` (lag 1, like the protection limits), ``x`` = speed [rad/s]; at ``k = 0``
+the MRAS's initial value, 0 (it starts at rest); an estimate declared lost at ``k >= 1`` is a
+fault (below). The simulated motor (flux angle, field weakening, load adaptation) is unchanged.
+
+``prbs_amplitude`` > 0 adds a pseudo-random binary component ``+-prbs_amplitude`` [A] to the
+d-axis current reference, switching sign at random (``prbs_seed``) every ``prbs_period`` s:
+the persistent excitation of seed 001 (9.27)-(9.31) that lets the MRAS adapt ``Rr``.
+
 A non-finite current or reference is a fault (:attr:`IRFOCStage.faults`): the controller is
 reset and the command is NaN, which the plant refuses (gates blocked) and the supervisor
 trips on, as in the DC controller stage.
@@ -56,6 +66,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from drive_core.errors import InputError, ParameterError
 from drive_core.im_params import ThermalParams
 from drive_core.machines import load_machine_with_overrides
@@ -65,6 +77,29 @@ from drive_estimators.im_estimators import ESTIMATOR_MODES, GlobalEstimator
 from .irfoc import IRFOCConfig, IRFOCController
 
 _SQRT2 = math.sqrt(2.0)
+SPEED_SOURCES = ("simulated_motor", "mras")
+
+
+class PRBS:
+    """Pseudo-random binary sequence ``+-amplitude`` switching sign at random every ``period``
+    [s] (seed 001 (9.27)-(9.31): a persistently exciting component); reproducible from
+    ``seed``, a function of the time only (the bit of interval ``floor(t / period)``)."""
+
+    def __init__(self, amplitude: float, period: float, seed: int, where: str = "prbs"):
+        if not (math.isfinite(amplitude) and amplitude > 0):
+            raise ParameterError(f"{where}_amplitude: must be a finite number > 0 A, got {amplitude!r}")
+        if not (math.isfinite(period) and period > 0):
+            raise ParameterError(f"{where}_period: must be > 0 s, got {period!r}")
+        self.amplitude, self.period = float(amplitude), float(period)
+        self._rng = np.random.default_rng(seed)
+        self._bits: list[float] = []
+
+    def value(self, t: float) -> float:
+        """The sequence at time ``t`` [s] (>= 0) [A]."""
+        n = int(math.floor(t / self.period + 1e-9))
+        while len(self._bits) <= n:
+            self._bits.append(1.0 if self._rng.random() < 0.5 else -1.0)
+        return self.amplitude * self._bits[n]
 
 #: what the estimator inside the stage produces (describe()["estimator_outputs"])
 ESTIMATOR_OUTPUTS = {
@@ -94,9 +129,14 @@ class IRFOCStage(Stage):
                                          "thermal, deep_bar, or none"),
         ParamSpec("estimator_period", 1.0, "thermal-model step of the estimator [s] (inputs averaged)"),
         ParamSpec("thermal_params", "", "JSON mapping of ThermalParams overrides for the estimator's model"),
+        ParamSpec("speed_source", "simulated_motor", "speed-loop feedback: 'simulated_motor' (seed 000) or "
+                                                     "'mras' (the im_observer's mras_estimate at lag 1, seed 001)"),
+        ParamSpec("prbs_amplitude", 0.0, "d-axis PRBS excitation amplitude [A] (0: none)"),
+        ParamSpec("prbs_period", 0.02, "d-axis PRBS switching period [s]"),
+        ParamSpec("prbs_seed", 1, "d-axis PRBS random seed"),
     )
     INPUTS = (InputSpec("phase_currents"), InputSpec("shaft"), InputSpec("speed_reference"),
-              InputSpec("protection_limits", lag=1))
+              InputSpec("protection_limits", lag=1), InputSpec("mras_estimate", lag=1))
     OUTPUTS = ("voltage_command", "current_reference", "load_torque_estimate", "rfoc_currents",
                "im_parameter_estimate")
 
@@ -134,6 +174,13 @@ class IRFOCStage(Stage):
                                                    thermal_params=thermal)
         self.estimate = self.estimator.last
         self._apply(self.estimate)
+        if c["speed_source"] not in SPEED_SOURCES:
+            raise ParameterError(f"controller.speed_source: one of {', '.join(SPEED_SOURCES)}, "
+                                 f"got {c['speed_source']!r}")
+        self.use_mras = c["speed_source"] == "mras"
+        self.prbs = None
+        if c["prbs_amplitude"] != 0.0:
+            self.prbs = PRBS(c["prbs_amplitude"], c["prbs_period"], c["prbs_seed"], "controller.prbs")
         self.enabled = True
         self.faults: list[str] = []
         self.last_output = None
@@ -147,9 +194,12 @@ class IRFOCStage(Stage):
         self._apply(self.estimate)
 
     def active_inputs(self):
-        if self.config["use_protection"]:
-            return tuple(self.INPUTS)
-        return tuple(i for i in self.INPUTS if i.key != "protection_limits")
+        drop = set()
+        if not self.config["use_protection"]:
+            drop.add("protection_limits")
+        if not self.use_mras:
+            drop.add("mras_estimate")
+        return tuple(i for i in self.INPUTS if i.key not in drop)
 
     def _estimate(self) -> None:
         s = self.core.motor.state
@@ -184,8 +234,11 @@ class IRFOCStage(Stage):
         self.enabled = True
         t = t_ns * 1e-9
         try:
+            w_fb = self._mras_speed(k, inputs) if self.use_mras else None
+            i_d_x = self.prbs.value(t) if self.prbs is not None else 0.0
             out = self.core.compute_output(t, omega_ref, cur["x"], cur["y"], cur["z"], self.dt,
-                                           i_s_limit=i_s_limit, V_dc=self.V_dc, omega_meas=w_meas)
+                                           i_s_limit=i_s_limit, V_dc=self.V_dc, omega_meas=w_meas,
+                                           omega_fb=w_fb, i_d_excitation=i_d_x)
             self.core.update(self.dt)
         except InputError as exc:
             self.faults.append(f"t = {t:.6f} s: {exc}")
@@ -200,6 +253,18 @@ class IRFOCStage(Stage):
                 "current_reference": {"x": out.i_d_ref, "y": out.i_q_ref, "z": out.omega_est},
                 **self._estimates(out.i_q_meas, out.i_q_sim, out.i_d_meas, out.T_L_est,
                                   out.omega_est)}
+
+    @staticmethod
+    def _mras_speed(k, inputs) -> float:
+        """The MRAS speed of ``t_{k-1}`` [rad/s]; its initial value 0 at ``k = 0``."""
+        m = inputs.get("mras_estimate")
+        if m is None:
+            if k > 0:
+                raise InputError("irfoc: mras_estimate lost (the speed loop's feedback)")
+            return 0.0
+        if m["x"] is None:
+            raise InputError("irfoc: mras_estimate has no speed")
+        return m["x"]
 
     def _estimates(self, i_q_meas, i_q_sim, i_d_meas, T_L_est=None, omega_est=None) -> dict:
         """The estimator outputs of this period (seed 000 Figs. 2, 5 and 13)."""

@@ -19,6 +19,18 @@ Wraps :class:`drive_control.pmsm_foc.PMSMFOCController`. Inputs at step ``k``
   ``Psi^_d6, Psi^_d12, R^``. At ``k = 0`` the nominal ``psi_pm`` (no harmonics) and ``R``;
   a lost estimate keeps the last one received.
 
+``angle_source`` = ``current_model`` or ``voltage_model`` closes the loop on the sensorless
+estimate of the ``brushless_sensorless`` node (seed 001 §9.3.1, eqs. (9.16)-(9.23)) instead
+of the encoder: ``sensorless_current_model`` / ``sensorless_voltage_model`` stamped
+``t_{k-1}`` (lag 1, like the protection limits), ``x`` = ``theta_c`` [rad, electrical],
+``y`` = ``omega^_m`` [rad/s]. The angle used at ``t_k`` is the estimate advanced over the
+lag, ``theta_e = theta_c + p omega^_m dt``; the speed loop's feedback is ``omega^_m``. At
+``k = 0`` the estimator's initial value: ``estimate_theta0`` (set equal to the node's
+``theta0``) and zero speed. The ``shaft`` input is then not used at all (the encoder stays in
+the graph for verification only). An estimate declared lost at ``k >= 1`` is a fault like a
+lost shaft message (below): NaN command, gates blocked, the supervisor trips. The cogging
+compensation needs the mechanical angle and is refused with a sensorless angle.
+
 ``torque_profile`` (a :mod:`drive_core.profiles` JSON profile of the time) switches to torque
 control: the speed loop is bypassed and ``i_q* = t*(t) / k_t`` with ``torque_constant`` =
 ``nominal`` (``3/2 p psi_pm``) or ``identified`` (``3/2 p Psi^_q0`` from the estimator's
@@ -58,6 +70,7 @@ from .pmsm_foc import PMSMFOCConfig, PMSMFOCController
 from .pmsm_torque_control import CoggingCompensator, FeedbackLinearisingTorqueControl
 
 TORQUE_CONTROLS = ("classical", "feedback_linearising")
+ANGLE_SOURCES = ("encoder", "current_model", "voltage_model")
 
 
 class PMSMFOCStage(Stage):
@@ -80,6 +93,11 @@ class PMSMFOCStage(Stage):
                                         "(empty: speed control)"),
         ParamSpec("torque_constant", "nominal", "torque control: 'nominal' (3/2 p psi_pm) or 'identified' "
                                                 "(3/2 p Psi^_q0 from the flux estimator)"),
+        ParamSpec("angle_source", "encoder", "rotor angle and speed of the loop: 'encoder' (shaft), "
+                                            "'current_model' or 'voltage_model' (the brushless_sensorless "
+                                            "node's estimate at lag 1, seed 001 §9.3.1)"),
+        ParamSpec("estimate_theta0", 0.0, "sensorless: the estimator's initial electrical angle theta0 [rad] "
+                                          "(the angle used at k = 0)"),
         ParamSpec("cogging_compensation", False, "adaptive feed-forward cogging compensation (20)-(23)"),
         ParamSpec("cogging_orders", "", "JSON list of mechanical orders [per rev] (empty: lcm(Ns, 2p) x [1, 2])"),
         ParamSpec("cogging_gamma", 0.0, "adaptation gain of (23) [N m/rad] (0: designed from cogging_tau)"),
@@ -90,7 +108,8 @@ class PMSMFOCStage(Stage):
     )
     INPUTS = (InputSpec("phase_currents"), InputSpec("shaft"), InputSpec("speed_reference"),
               InputSpec("protection_limits", lag=1), InputSpec("flux_coefficients_q", lag=1),
-              InputSpec("flux_coefficients_d", lag=1))
+              InputSpec("flux_coefficients_d", lag=1), InputSpec("sensorless_current_model", lag=1),
+              InputSpec("sensorless_voltage_model", lag=1))
     OUTPUTS = ("voltage_command", "current_reference")
 
     def __init__(self, config=None):
@@ -128,6 +147,16 @@ class PMSMFOCStage(Stage):
         if self.torque_profile is not None and c["cogging_compensation"]:
             raise ParameterError("controller.cogging_compensation: adapts on the speed error, needs speed control "
                                  "(no torque_profile)")
+        if c["angle_source"] not in ANGLE_SOURCES:
+            raise ParameterError(f"controller.angle_source: one of {', '.join(ANGLE_SOURCES)}, "
+                                 f"got {c['angle_source']!r}")
+        self.angle_topic = None if c["angle_source"] == "encoder" else f"sensorless_{c['angle_source']}"
+        if self.angle_topic is not None:
+            if c["cogging_compensation"]:
+                raise ParameterError("controller.cogging_compensation: needs the mechanical angle, "
+                                     "not available with a sensorless angle_source")
+            if not math.isfinite(c["estimate_theta0"]):
+                raise ParameterError(f"controller.estimate_theta0: must be finite, got {c['estimate_theta0']!r}")
         fl = FeedbackLinearisingTorqueControl(P.p, P.Lq, k_pq=c["k_pq"], k_dq=c["k_dq"]) if self.fl else None
         cog = self._cogging(P) if c["cogging_compensation"] else None
         self.core = PMSMFOCController(P, self.foc_config, torque_control=fl, cogging=cog)
@@ -164,6 +193,9 @@ class PMSMFOCStage(Stage):
             drop.add("protection_limits")
         if not (self.fl or self.kt_identified):
             drop |= {"flux_coefficients_q", "flux_coefficients_d"}
+        drop |= {"sensorless_current_model", "sensorless_voltage_model"} - {self.angle_topic}
+        if self.angle_topic is not None:
+            drop.add("shaft")
         return tuple(i for i in self.INPUTS if i.key not in drop)
 
     def step(self, k, t_ns, inputs):
@@ -190,10 +222,9 @@ class PMSMFOCStage(Stage):
         t = t_ns * 1e-9
         P_pairs = self.spec.parameters.p
         try:
-            if shaft is None:
-                raise InputError("pmsm_foc: shaft message lost (angle and speed needed)")
+            theta_m, omega_m = self._angle_and_speed(k, shaft, inputs)
             out = self.core.compute_output(omega_ref, cur["x"], cur["y"], cur["z"],
-                                           shaft["position"], shaft["velocity"], self.dt,
+                                           theta_m, omega_m, self.dt,
                                            i_q_limit=i_q_limit, flux=self.flux, R_hat=self.R_hat,
                                            torque_ref=None if self.torque_profile is None
                                            else self.torque_profile.value(t),
@@ -208,6 +239,25 @@ class PMSMFOCStage(Stage):
         self.last_output = out
         return {"voltage_command": {"x": out.v_a, "y": out.v_b, "z": out.v_c},
                 "current_reference": {"x": out.i_d_ref, "y": out.i_q_ref, "z": out.T_ref}}
+
+    def _angle_and_speed(self, k, shaft, inputs) -> tuple[float, float]:
+        """Mechanical angle [rad] and speed [rad/s] of the loop at ``t_k``: the encoder, or the
+        sensorless estimate of ``t_{k-1}`` advanced over the period (``theta_c + p omega^ dt``,
+        then divided by ``p``); the estimator's initial value at ``k = 0``."""
+        if self.angle_topic is None:
+            if shaft is None:
+                raise InputError("pmsm_foc: shaft message lost (angle and speed needed)")
+            return shaft["position"], shaft["velocity"]
+        p = self.spec.parameters.p
+        est = inputs.get(self.angle_topic)
+        if est is None:
+            if k > 0:
+                raise InputError(f"pmsm_foc: {self.angle_topic} estimate lost (angle and speed needed)")
+            return self.config["estimate_theta0"] / p, 0.0
+        theta_c, omega_m = est["x"], est["y"]
+        if theta_c is None or omega_m is None:
+            raise InputError(f"pmsm_foc: {self.angle_topic} estimate incomplete ({theta_c!r}, {omega_m!r})")
+        return (theta_c + p * omega_m * self.dt) / p, omega_m
 
     def describe(self):
         d = super().describe()

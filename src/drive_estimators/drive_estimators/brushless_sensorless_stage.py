@@ -8,8 +8,8 @@ the applied phase voltages averaged over ``[t_{k-1}, t_k]``; both estimators adv
 that period (amplitude-invariant Clarke transform, stationary frame). The encoder stays in
 the graph for the FOC and as the reference the recording compares the estimates with
 (:mod:`drive_rig.brushless_analysis`): the estimators run beside the encoder-based
-controller and do not close its loop (that needs an angle-source option of the PMSM FOC
-controller).
+controller, or close its loop (``pmsm_foc_controller``'s ``angle_source``, which takes
+these outputs at lag 1; scenario ``pmsm_sensorless_speed_step``).
 
 Outputs stamped ``t_k`` (at ``k = 0`` the initial values):
 

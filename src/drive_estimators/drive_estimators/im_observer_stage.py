@@ -12,6 +12,8 @@ measured shaft speed (for the flux observer's rotor speed; the MRAS uses none). 
 
 ``Rr_factor`` detunes both observers' rotor resistance against the machine file (the
 sensitivity experiments: the plant keeps the file's value and its own thermal drift).
+``adapt_Rr_from`` [s] switches the Rr adaptation on only from that time (after the start-up
+transient, whose excitation would otherwise identify Rr: seed 001 (9.27)-(9.31)).
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ class IMObserverStage(Stage):
         ParamSpec("mras_omega_c", 5.0, "MRAS high-pass corner on both models [rad/s]"),
         ParamSpec("adapt_Rr", False, "MRAS adapts the rotor resistance too (needs a rich flux)"),
         ParamSpec("mras_K_R", 300.0, "MRAS rotor-resistance adaptation gain"),
+        ParamSpec("adapt_Rr_from", 0.0, "with adapt_Rr: time from which Rr is adapted [s]"),
     )
     INPUTS = (InputSpec("phase_currents"), InputSpec("phase_voltages"), InputSpec("shaft"))
     OUTPUTS = ("rotor_flux_estimate", "mras_estimate")
@@ -63,6 +66,9 @@ class IMObserverStage(Stage):
         self.mras = MRASSpeedEstimator(nominal, self.dt, K_p=c["mras_K_p"], K_i=c["mras_K_i"],
                                        omega_c=c["mras_omega_c"], adapt_Rr=c["adapt_Rr"],
                                        K_R=c["mras_K_R"])
+        if not (math.isfinite(c["adapt_Rr_from"]) and c["adapt_Rr_from"] >= 0):
+            raise ParameterError(f"{self.name}.adapt_Rr_from: must be >= 0 s, got {c['adapt_Rr_from']!r}")
+        self.adapt_from_ns = int(round(c["adapt_Rr_from"] * 1e9))
         self.p = p.p
         self.faults: list[str] = []
 
@@ -73,6 +79,7 @@ class IMObserverStage(Stage):
         i_s = complex(*clarke(cur["x"], cur["y"], cur["z"]))
         v_s = complex(*clarke(volt["x"], volt["y"], volt["z"]))
         omega_m = shaft["velocity"] if shaft is not None and shaft["velocity"] is not None else math.nan
+        self.mras.adapt_Rr = self.config["adapt_Rr"] and t_ns >= self.adapt_from_ns
         try:
             w_hat = self.mras.step(i_s, v_s)
             psi = self.flux.step(i_s, v_s, self.p * omega_m) if math.isfinite(omega_m) else self.flux.psi

@@ -12,7 +12,10 @@ Analyses (registered into :data:`drive_rig.analysis._ANALYSES`):
 * ``pmsm_sensorless``: the voltage- and current-model angle estimates against the encoder
   (``wrap(theta_c - p theta_m)``): the speed below which they have not locked (last
   ``|error| > 0.3 rad``), the error during the ramp and in steady state after it, the speed
-  estimate's error, and the mean absolute angle error in speed bins.
+  estimate's error, and the mean absolute angle error in speed bins. ``estimators`` (a list
+  of topic keys) restricts it to those; with ``t_step`` (``pmsm_sensorless_speed_step``, the
+  loop closed on the estimate) the lock and steady-state windows end at the step and the
+  speed loop's metrics are added (:func:`_closed_loop`).
 
 Experiment 5 (``python -m drive_rig.brushless_analysis grid OUT_DIR [--png P] [--duration D]``)
 runs ``pmsm_identification`` composed over a grid of speed and load (:func:`identification_grid`)
@@ -96,7 +99,8 @@ def _pmsm_identification(scenario, rec, t, w, cfg, out):
 
 
 def _pmsm_sensorless(scenario, rec, t, w, cfg, out):
-    missing = [k for k, _ in ESTIMATORS if not rec.has(k)]
+    estimators = [(k, lb) for k, lb in ESTIMATORS if k in cfg.get("estimators", dict(ESTIMATORS))]
+    missing = [k for k, _ in estimators if not rec.has(k)]
     if missing:
         out["lines"].append(f"sensorless: {', '.join(missing)} not in the recording")
         out["ok"] = False
@@ -105,19 +109,20 @@ def _pmsm_sensorless(scenario, rec, t, w, cfg, out):
     p = load_machine_with_overrides(plant["machine"], plant.get("machine_overrides", "")).parameters.p
     sh = rec.topic("shaft")
     t_end_ramp = float(cfg["t_ramp_end"])
+    t_step = float(cfg.get("t_step", math.inf))     # closed loop: a speed step at t_step
     w_max = float(np.max(np.abs(sh.velocity)))
     d = {}
-    for key, label in ESTIMATORS:
+    for key, label in estimators:
         e = rec.topic(key)
         th_meas = np.interp(e.t, sh.t, sh.position)
         w_meas = np.interp(e.t, sh.t, sh.velocity)
         err = _wrap(e.x - p * th_meas)
-        bad = np.nonzero(np.abs(err) > 0.3)[0]
+        bad = np.nonzero((np.abs(err) > 0.3) & (e.t < t_step))[0]
         r = {"lock_speed": float(abs(w_meas[bad[-1]])) if len(bad) else 0.0,
              "t_lock": float(e.t[bad[-1]]) if len(bad) else 0.0,
              "initial_error": float(err[0])}
         ramp = (e.t > r["t_lock"] + 0.05) & (e.t < t_end_ramp)
-        ss = e.t > t_end_ramp + 0.1
+        ss = (e.t > t_end_ramp + 0.1) & (e.t < t_step)
         if np.any(ramp):
             r["ramp_mean_error"] = float(np.mean(err[ramp]))
             r["ramp_max_error"] = float(np.max(np.abs(err[ramp])))
@@ -143,7 +148,34 @@ def _pmsm_sensorless(scenario, rec, t, w, cfg, out):
                      f"mrad rms; speed error {r['speed_mean_error']:+.3f} rad/s mean, "
                      f"{r['speed_rms_error']:.3f} rms")
         out["lines"].append(line)
+        if math.isfinite(t_step):
+            r.update(_closed_loop(rec, e, err, w_meas, t_end_ramp, t_step))
+            out["lines"].append(
+                f"  loop closed on it: speed error {r['loop_speed_mean_error']:+.3f} rad/s mean before the step; "
+                f"step {r['step_from']:g} -> {r['step_to']:g} rad/s: overshoot {r['step_overshoot_pct']:.1f} %, "
+                f"max angle error {r['step_max_angle_error'] * 1e3:.1f} mrad, final speed error "
+                f"{r['final_speed_error']:+.3f} rad/s, final angle error "
+                f"{r['final_rms_angle_error'] * 1e3:.2f} mrad rms")
     out["metrics"]["pmsm_sensorless"] = d
+
+
+def _closed_loop(rec, e, err, w_meas, t_end_ramp, t_step, window=0.1) -> dict:
+    """Speed-loop metrics of a run closed on the estimate ``e`` (seed 001 §9.3.1): measured
+    speed [rad/s] against the reference before the step at ``t_step`` [s] and over the last
+    ``window`` s; overshoot [%] and the largest angle-estimate error ``err`` [rad] after it."""
+    ref = rec.topic("speed_reference")
+    w_ref = np.interp(e.t, ref.t, ref.velocity)
+    before = (e.t > t_end_ramp + 0.1) & (e.t < t_step)
+    after = e.t > t_step
+    last = e.t > e.t[-1] - window
+    w0 = float(np.mean(w_ref[before])) if np.any(before) else math.nan
+    w1 = float(w_ref[-1])
+    over = (float(np.max(w_meas[after])) - w1) / (w1 - w0) * 100.0 if np.any(after) and w1 != w0 else math.nan
+    return {"loop_speed_mean_error": float(np.mean(w_meas[before] - w_ref[before])) if np.any(before) else math.nan,
+            "step_from": w0, "step_to": w1, "step_overshoot_pct": over,
+            "step_max_angle_error": float(np.max(np.abs(err[after]))) if np.any(after) else math.nan,
+            "final_speed_error": float(np.mean(w_meas[last] - w_ref[last])),
+            "final_rms_angle_error": float(np.sqrt(np.mean(err[last] ** 2)))}
 
 
 def register(analyses: dict) -> None:

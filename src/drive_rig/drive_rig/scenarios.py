@@ -202,6 +202,9 @@ def _args() -> dict:
 @scenario
 def im_observers(speed: float = 1000 * RPM, load: float = 3.0, Rr_factor: float = 1.0,
                  design: str = "skew", W: float = 3.0, adapt_Rr: bool = False,
+                 adapt_Rr_from: float = 0.0, speed_source: str = "simulated_motor",
+                 prbs_amplitude: float = 0.0, prbs_period: float = 0.02, prbs_seed: int = 1,
+                 ideal_rotor: bool = False,
                  duration: float = 1.5, dt: float = 2e-4, seed: int = 0,
                  machine: str = "aeg_eam90sy4") -> Scenario:
     """Seed 001's IM observers beside seed 000's sensorless IRFOC: Gopinath flux observer and MRAS speed.
@@ -211,19 +214,30 @@ def im_observers(speed: float = 1000 * RPM, load: float = 3.0, Rr_factor: float 
     (9.15) on the measured speed and the voltage-model-reference MRAS (9.26), which uses
     no speed, both on the recorded currents and applied voltages. ``Rr_factor`` is their
     rotor resistance over the machine file's (``1/1.3``: the plant's rotor 30 % above the
-    observers', the seed's epsilon = 0.3).
+    observers', the seed's epsilon = 0.3). ``speed_source`` = ``mras`` closes the IRFOC's
+    speed loop on the MRAS estimate (lag 1; seed 001 Fig. 9-15) instead of the simulated
+    motor's; ``prbs_amplitude`` [A] > 0 adds a PRBS switching every ``prbs_period`` s
+    (``prbs_seed``) to the d-axis current reference: the persistent excitation (9.27)-(9.31)
+    that ``adapt_Rr`` (from ``adapt_Rr_from`` s on) needs. ``ideal_rotor`` takes the plant's
+    thermal and deep-bar models off (and the IRFOC's estimator with them) so the true rotor
+    resistance is the machine file's constant, the reference for the adapted Rr.
     """
+    ctrl = {"speed_source": speed_source}
+    if prbs_amplitude:
+        ctrl.update(prbs_amplitude=prbs_amplitude, prbs_period=prbs_period, prbs_seed=prbs_seed)
     sc = _im_rig("im_observers", f"IM observers (seed 001): {design} W = {W:g}, Rr x {Rr_factor:g}, "
                  f"{speed / RPM:g} r/min, {load:g} N m",
                  duration=duration, dt=dt, seed=seed, machine=machine,
                  speed_profile={"kind": "ramp", "t0": 0.2, "t1": 0.5, "v0": 0.0, "v1": speed},
-                 load_profile={"kind": "constant", "value": load},
+                 load_profile={"kind": "constant", "value": load}, controller_extra=ctrl,
+                 **({"thermal": False, "deep_bar": False, "estimator": "none"} if ideal_rotor else {}),
                  parameters=_args(), analysis={"im_observers": {"t_settled": 0.8, "speed": speed}})
     nodes = dict(sc.nodes)
     nodes["im_observer"] = NodeSpec("drive_estimators", "im_observer",
                                     EXECUTABLES[("drive_estimators", "im_observer")],
                                     config={"dt": dt, "machine": machine, "Rr_factor": Rr_factor,
-                                            "design": design, "W": W, "adapt_Rr": adapt_Rr})
+                                            "design": design, "W": W, "adapt_Rr": adapt_Rr,
+                                            "adapt_Rr_from": adapt_Rr_from})
     return Scenario(name=sc.name, title=sc.title, duration=sc.duration, nodes=nodes,
                     parameters=sc.parameters, analysis=sc.analysis)
 
@@ -1020,3 +1034,44 @@ def pmsm_sensorless_estimation(speed: float = 100.0, t_ramp: float = 0.4, load: 
                           f"load {load:g} N m, estimators open loop",
                     duration=duration, nodes=nodes, parameters=_args(),
                     analysis={"pmsm_sensorless": {"t_ramp_end": 0.05 + t_ramp}})
+
+
+@scenario
+def pmsm_sensorless_speed_step(speed: float = 100.0, t_ramp: float = 0.3, speed_step: float = 150.0,
+                               t_step: float = 0.6, load: float = 1.9, t_load: float = 0.25,
+                               estimator: str = "current_model",
+                               theta0: float = 0.0, duration: float = 0.9, harmonics: bool = True,
+                               cogging: bool = True, encoder_cpr: int = 1048576, dt: float = 1e-4,
+                               seed: int = 0, machine: str = "grcar_pmac") -> Scenario:
+    """PMSM sensorless speed control (seed 001 §9.3.1): the FOC's loop closed on the voltage- or current-model estimate, speed ramp then step.
+
+    The pmsm_sensorless_estimation node set with the controller's ``angle_source`` =
+    ``estimator`` (``current_model`` or ``voltage_model``): angle and speed from the
+    ``brushless_sensorless`` node's estimate at lag 1, the encoder for verification only.
+    Reference ramped 0 -> ``speed`` over [0.05, 0.05 + ``t_ramp``] s, then stepped to
+    ``speed_step`` at ``t_step``; the DC load machine's ``load`` N m is stepped on at
+    ``t_load``, once the EMF is large enough to be seen (at standstill both estimators are
+    blind: a load applied from rest drives the rotor backwards against the assumed direction
+    and the estimate never locks). The estimators start at ``theta0`` [rad] (the controller's
+    angle at k = 0) with the rotor at rest at 0.
+    """
+    args = _args()
+    base = pmsm_sensorless_estimation(speed=speed, t_ramp=t_ramp, load=load, theta0=theta0, duration=duration,
+                                      harmonics=harmonics, cogging=cogging, encoder_cpr=encoder_cpr, dt=dt,
+                                      seed=seed, machine=machine)
+    nodes = dict(base.nodes)
+    ctl, sc = nodes["controller"], nodes["scenario"]
+    nodes["controller"] = NodeSpec(ctl.package, ctl.executable, ctl.stage,
+                                   config={**ctl.config, "angle_source": estimator, "estimate_theta0": theta0})
+    prof = {"kind": "pwl", "points": [[0.05, 0.0], [0.05 + t_ramp, speed], [t_step, speed],
+                                      [t_step + 1e-9, speed_step]]}
+    nodes["scenario"] = NodeSpec(sc.package, sc.executable, sc.stage,
+                                 config={**sc.config, "speed_profile": json.dumps(prof),
+                                         "load_profile": json.dumps({"kind": "step", "t0": t_load,
+                                                                     "before": 0.0, "after": load})})
+    return Scenario(name="pmsm_sensorless_speed_step",
+                    title=f"PMSM sensorless speed control on the {estimator.replace('_', ' ')} (seed 001 §9.3.1): "
+                          f"ramp to {speed:g} rad/s, step to {speed_step:g} rad/s, load {load:g} N m",
+                    duration=duration, nodes=nodes, parameters=args,
+                    analysis={"pmsm_sensorless": {"t_ramp_end": 0.05 + t_ramp, "t_step": t_step,
+                                                  "t_load": t_load, "estimators": [f"sensorless_{estimator}"]}})
