@@ -48,7 +48,10 @@ class SupervisorNode(StageNode):
 
     def _last_seen(self, now):
         """Wall times at which each watched input was last *not owed* (see module doc)."""
-        if self.meas_stamp is None:
+        if self.meas_stamp is None or self.cmd_stamp is None:
+            # armed once the controller has spoken (as the tick): at start-up its first
+            # command can lag the first measurement by discovery time on a loaded machine;
+            # a controller that never starts is caught by the plant's own input timeout
             return {k: now for k in self.stage.WATCHED}
         if self.cmd_stamp is None or self.cmd_stamp < self.meas_stamp:
             return {"voltage_command": self.meas_wall, "phase_currents": now}
