@@ -21,6 +21,10 @@ def test_profiles_evaluate():
     pulses = Profile.parse({"kind": "pulses", "t0": 1, "period": 1, "width": 0.25, "low": 0,
                             "high": 3, "count": 2})
     assert [pulses.value(t) for t in (0.5, 1.1, 1.5, 2.1, 3.1)] == [0, 3, 0, 3, 0]
+    sine = Profile.parse({"kind": "sine", "t0": 1.0, "offset": 0.5, "amplitude": 2.0,
+                          "frequency": 4.0, "phase": 0.0})
+    assert sine.value(0.5) == 0.5 and sine.value(1.0) == 0.5
+    assert sine.value(1.0625) == pytest.approx(2.5) and sine.value(1.1875) == pytest.approx(-1.5)
 
 
 @pytest.mark.parametrize("bad, words", [
@@ -31,6 +35,7 @@ def test_profiles_evaluate():
     ('{"kind": "steps", "points": [[1, 0], [0, 1]]}', "strictly increasing"),
     ("not json", "not valid JSON"),
     ('{"kind": "constant", "value": 1, "extra": 2}', "unknown key"),
+    ('{"kind": "sine", "t0": 0, "offset": 0, "amplitude": 1, "frequency": -1, "phase": 0}', "frequency >= 0"),
 ])
 def test_profiles_reject_bad_specs(bad, words):
     with pytest.raises(ParameterError, match=words):
@@ -90,3 +95,34 @@ def test_scenarios_build_and_reject_unknown_parameters():
         scenarios.make("nope")
     with pytest.raises(ParameterError, match="must be float"):
         scenarios.make("speed_step", speed="[1]")
+
+
+def test_pmsm_load_machine_emulates_a_periodic_disturbance():
+    """issue 4: the torque-controlled DC load machine applies a commanded periodic load."""
+    import numpy as np
+
+    from drive_rig import scenarios
+    from drive_rig.composed import ComposedRun
+
+    sc = scenarios.make("pmsm_speed_step", duration=0.4, load_ripple=1.0, load_ripple_hz=10.0,
+                        harmonics=False, cogging=False)
+    got = {"cmd": [], "w": []}
+
+    def sink(key, t, v):
+        if key == "load_torque_command":
+            got["cmd"].append((t * 1e-9, v["torque_z"]))
+        elif key == "shaft":
+            got["w"].append((t * 1e-9, v["velocity"]))
+
+    ComposedRun(sc.stages()).run(sc.duration, sink=sink)
+    t, cmd = np.array(got["cmd"]).T
+    late = t > 0.2
+    assert np.max(cmd[late]) == pytest.approx(1.9 + 1.0, abs=1e-3)
+    assert np.min(cmd[late]) == pytest.approx(1.9 - 1.0, abs=1e-3)
+    tw, w = np.array(got["w"]).T
+    sel = tw > 0.2
+    # the speed carries the 10 Hz disturbance the speed loop rejects only in part
+    ww = w[sel] - np.mean(w[sel])
+    f = np.fft.rfftfreq(len(ww), np.mean(np.diff(tw[sel])))
+    spec = np.abs(np.fft.rfft(ww * np.hanning(len(ww))))
+    assert abs(f[np.argmax(spec[1:]) + 1] - 10.0) < 2.6

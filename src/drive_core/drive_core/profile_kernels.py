@@ -7,7 +7,7 @@ fused composed run (:mod:`drive_rig.fused`). No ``fastmath``; ``cache=True``.
 
 Parameter vectors by kind: constant ``[value]``; step ``[t0, before, after]``; ramp
 ``[t0, t1, v0, v1]``; steps / pwl: none (the points); pulses ``[t0, period, width, low,
-high, count, has_count]``.
+high, count, has_count]``; sine ``[t0, offset, amplitude, frequency, phase]``.
 """
 
 from __future__ import annotations
@@ -15,8 +15,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-KINDS = ("constant", "step", "ramp", "steps", "pwl", "pulses")
-CONSTANT, STEP, RAMP, STEPS, PWL, PULSES = range(6)
+KINDS = ("constant", "step", "ramp", "steps", "pwl", "pulses", "sine")
+CONSTANT, STEP, RAMP, STEPS, PWL, PULSES, SINE = range(7)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -42,6 +42,11 @@ def profile_value(kind, prm, ts, vs, t):
             return vs[-1]
         i = np.searchsorted(ts, t, side="right") - 1
         return vs[i] + (vs[i + 1] - vs[i]) * (t - ts[i]) / (ts[i + 1] - ts[i])
+    if kind == SINE:
+        # a periodic disturbance: offset, plus amplitude sin(2 pi f (t - t0) + phase) from t0 on
+        if t < prm[0]:
+            return prm[1]
+        return prm[1] + prm[2] * np.sin(2.0 * np.pi * prm[3] * (t - prm[0]) + prm[4])
     # PULSES
     if t < prm[0]:
         return prm[3]

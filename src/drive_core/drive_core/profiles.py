@@ -8,6 +8,9 @@ A profile is given as a mapping (or its JSON text, so it fits a ROS string param
 - ``{"kind": "steps", "points": [[t, v], ...]}`` piecewise constant: v from t on
 - ``{"kind": "pwl", "points": [[t, v], ...]}`` piecewise linear, held outside
 - ``{"kind": "pulses", "t0": s, "period": s, "width": s, "low": v0, "high": v1, "count": n}``
+- ``{"kind": "sine", "t0": s, "offset": v, "amplitude": a, "frequency": f, "phase": rad}``:
+  ``offset`` before ``t0``, then ``offset + amplitude sin(2 pi f (t - t0) + phase)`` (a
+  periodic disturbance for the load machine)
   (repeated overloads)
 
 Units are those of the signal (rad/s for speed, N m for torque, V for voltage).
@@ -61,7 +64,8 @@ class Profile:
         d = self.data
         need = {"constant": ("value",), "step": ("t0", "before", "after"),
                 "ramp": ("t0", "t1", "v0", "v1"), "steps": ("points",), "pwl": ("points",),
-                "pulses": ("t0", "period", "width", "low", "high")}
+                "pulses": ("t0", "period", "width", "low", "high"),
+                "sine": ("t0", "offset", "amplitude", "frequency", "phase")}
         kind = d.get("kind")
         if kind not in need:
             raise ParameterError(f"{what}: kind must be one of {', '.join(need)}, got {kind!r}")
@@ -86,6 +90,8 @@ class Profile:
             raise ParameterError(f"{what}: ramp needs t1 > t0")
         if kind == "pulses" and not (0 < d["width"] <= d["period"]):
             raise ParameterError(f"{what}: pulses need 0 < width <= period")
+        if kind == "sine" and not d["frequency"] >= 0:
+            raise ParameterError(f"{what}: sine needs frequency >= 0 Hz, got {d['frequency']!r}")
 
     def encoded(self) -> tuple:
         """``(kind code, parameters, point times, point values)`` for
@@ -108,7 +114,8 @@ def _encoded(text: str) -> tuple:
         kind = d["kind"]
         fields = {"constant": ("value",), "step": ("t0", "before", "after"),
                   "ramp": ("t0", "t1", "v0", "v1"), "steps": (), "pwl": (),
-                  "pulses": ("t0", "period", "width", "low", "high")}[kind]
+                  "pulses": ("t0", "period", "width", "low", "high"),
+                  "sine": ("t0", "offset", "amplitude", "frequency", "phase")}[kind]
         prm = [float(d[f]) for f in fields]
         if kind == "pulses":
             prm += [float(d.get("count", 0)), 1.0 if "count" in d else 0.0]

@@ -726,9 +726,17 @@ def im_steady_state(thermal_model: bool = True, thermal_time_scale: float = 1.0,
 @scenario
 def pmsm_speed_step(speed: float = 100.0, t_step: float = 0.02, load: float = 1.9,
                     harmonics: bool = True, cogging: bool = True, duration: float = 0.5,
-                    dt: float = 1e-4, seed: int = 0, machine: str = "grcar_pmac") -> Scenario:
-    """PMSM (seed 003): FOC with i_d = 0, speed step under 20 % load on the DC load machine; flux harmonics and cogging on."""
+                    dt: float = 1e-4, seed: int = 0, machine: str = "grcar_pmac",
+                    load_ripple: float = 0.0, load_ripple_hz: float = 10.0) -> Scenario:
+    """PMSM (seed 003): FOC with i_d = 0, speed step under 20 % load on the DC load machine; flux harmonics and cogging on.
+
+    ``load_ripple`` [N m] makes the torque-controlled DC load machine emulate a periodic
+    disturbance: ``load + load_ripple sin(2 pi load_ripple_hz t)`` from the speed step on.
+    """
     common = {"dt": dt}
+    load_profile = ({"kind": "constant", "value": load} if not load_ripple else
+                    {"kind": "sine", "t0": t_step, "offset": load, "amplitude": load_ripple,
+                     "frequency": load_ripple_hz, "phase": 0.0})
     cfg = {
         "plant": ("drive_plant", "pmsm_plant", {**common, "machine": machine, "seed": seed,
                                                 "harmonics": harmonics, "cogging": cogging}),
@@ -737,7 +745,7 @@ def pmsm_speed_step(speed: float = 100.0, t_step: float = 0.02, load: float = 1.
         "scenario": ("drive_rig", "scenario",
                      {**common, "speed_profile": json.dumps({"kind": "step", "t0": t_step, "before": 0.0,
                                                              "after": speed}),
-                      "load_profile": json.dumps({"kind": "constant", "value": load}),
+                      "load_profile": json.dumps(load_profile),
                       "load_speed_gain": json.dumps({"kind": "constant", "value": 0.0})}),
     }
     nodes = {n: NodeSpec(pkg, exe, EXECUTABLES[(pkg, exe)], config=c) for n, (pkg, exe, c) in cfg.items()}
