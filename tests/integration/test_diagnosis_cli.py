@@ -56,3 +56,39 @@ def test_seed002_datasheet_model_points_to_back_emf_inconsistency(tmp_path):
     p = emf[0]["parameters"]
     assert p["Ke"] == pytest.approx(0.7978, rel=0.03) and p["Kt"] == pytest.approx(0.7978, rel=0.03)
     assert "0.5771" in emf[0]["evidence"]          # the nominal Ke/Kt the recording contradicts
+
+
+def test_saturated_pmsm_from_the_plant_named_saturation(tmp_path):
+    """A truth PMSM plant with q-axis saturation (extras.saturation, the atan flux map: L_q,inc
+    down 46 % at rated current), a nominal model 2 % off, 1 s of the benchmark's closed-loop
+    excitation: ``rig diagnose`` names saturation (only), recovers i_sat and writes it into the
+    updated extras, which the plant loads."""
+    from drive_core.machines import load_machine
+    from drive_core.pmsm_params import PMSMExtras
+    from drive_core.yamlio import safe_load
+
+    P = load_machine("grcar_pmac").parameters
+    i_sat = 18.0
+    case = {"index": 2, "kind": "pmsm", "machine": "grcar_pmac", "hidden": ["saturation"],
+            "sizes": {"saturation": {"i_sat_q_A": i_sat}},
+            "nominal_overrides": {"parameters": {"R": P.R * 1.02, "Lq": P.Lq * 0.98, "Ld": P.Ld * 0.98,
+                                                 "J": P.J * 1.02}},
+            "truth_overrides": {}, "extras": {"saturation": {"i_sat_q": i_sat}}, "voltages": True, "seed": 11}
+    bag = generate(case, tmp_path, duration=1.0)
+    from drive_diagnosis.signals import load_recording
+    desc = load_recording(bag).description                     # the nominal model only
+    assert "i_sat" not in json.dumps(desc) and desc["machine"]["parameters"]["Lq"] == pytest.approx(P.Lq * 0.98)
+    out = tmp_path / "sat.json"
+    rc, log = run_rig(["diagnose", str(bag), "--json", str(out)], tmp_path / "log.txt", timeout=60)
+    assert rc == 0, log
+    d = json.loads(out.read_text())
+    assert [e["name"] for e in d["effects"]] == ["saturation"], log
+    p = d["effects"][0]["parameters"]
+    assert p["i_sat_q_A"] == pytest.approx(i_sat, rel=0.15)
+    ex = PMSMExtras.from_mapping(safe_load((tmp_path / "sat.model.extras.yaml").read_text()), "updated")
+    assert ex.saturation.i_sat_q == pytest.approx(p["i_sat_q_A"])
+    # the equation it lives in (Ed/Eq one-step-ahead, held out) improves a lot; the 2 ms
+    # multiple-shooting current windows only a little (a small di/dt effect under sensor noise)
+    assert d["effects"][0]["improvement"] > 3.0
+    for sig in ("id", "iq"):
+        assert d["fit"]["after"][sig]["rms"] < d["fit"]["before"][sig]["rms"]

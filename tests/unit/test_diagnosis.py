@@ -216,3 +216,25 @@ def test_diagnose_refuses_bad_csv(tmp_path):
         diagnose(tmp_path / "nothing.csv")
     with pytest.raises(RigError, match="induction.*not implemented"):
         diagnose(_csv(tmp_path, {"t": t, "ia": 0 * t, "omega_m": 0 * t}, "im", machine="aeg_eam90sy4"))
+
+
+def test_nominal_model_takes_the_plant_stage_extras_from_the_description():
+    """A PMSM recording's own description: the plant's harmonics/cogging switches, then its
+    ``extras`` sections (drive_plant.pmsm_plant_stage) overlaid; a bad section is named."""
+    from types import SimpleNamespace
+
+    from drive_diagnosis.signals import nominal_model
+
+    spec = load_machine("grcar_pmac")
+
+    def rec(plant):
+        return SimpleNamespace(description={"nodes": {"plant": {"parameters": plant}}}, machine=spec,
+                               source="bag", path="x")
+
+    nom = nominal_model(rec({"harmonics": False, "cogging": False,
+                             "extras": '{"cogging": {"a1": 0.05}, "saturation": {"i_sat_q": 30.0}}'}))
+    assert nom.extras.cogging.a1 == 0.05 and nom.extras.cogging.b2 == 0.0
+    assert nom.extras.flux.psi_q6 == 0.0 and nom.extras.saturation.i_sat_q == 30.0
+    assert nominal_model(rec({"cogging": True})).extras.cogging == grcar_pmac_extras().cogging
+    with pytest.raises(RigError, match=r"plant\.extras\.saturation\.i_sat_q: must be >= 0"):
+        nominal_model(rec({"extras": '{"saturation": {"i_sat_q": -3}}'}))

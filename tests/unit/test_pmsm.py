@@ -10,7 +10,8 @@ import pytest
 from drive_core.errors import InputError, ParameterError
 from drive_core.machines import PMSMParams, load_machine
 from drive_core.pmsm_params import (CoggingParams, FluxHarmonics, PMSMExtras, PMSMThermalParams,
-                                    cogging_base_order, grcar_pmac_extras, rated_current)
+                                    SaturationParams, cogging_base_order, grcar_pmac_extras,
+                                    rated_current)
 from drive_plant.pmsm import PMSMMotor, inv_park, park
 
 
@@ -123,9 +124,15 @@ def test_torque_is_the_coenergy_derivative(P, X):
         assert m.electromagnetic_torque(i_d, i_q, th) == pytest.approx(Pq.p * dW, rel=1e-7, abs=1e-8)
 
 
-def test_energy_balance_with_harmonics_cogging_and_heating(P, X):
-    """3/2 u.i = copper + d/dt(W_mag + E_kin + W_c) + friction + iron + load (+ thermal flux term)."""
-    m = PMSMMotor(P.replace(Lq=0.0025), strong_extras(X), omega_m=80.0, i_q=5.0,
+SATURATED = SaturationParams(i_sat_d=8.0, i_sat_q=6.0)
+
+
+@pytest.mark.parametrize("sat", [None, SATURATED], ids=["linear", "saturated"])
+def test_energy_balance_with_harmonics_cogging_and_heating(P, X, sat):
+    """3/2 u.i = copper + d/dt(W_mag + E_kin + W_c) + friction + iron + load (+ thermal flux term);
+    with saturation W_mag is the atan flux map's energy (pmsm.py docstring)."""
+    ex = strong_extras(X) if sat is None else strong_extras(X).replace(saturation=sat)
+    m = PMSMMotor(P.replace(Lq=0.0025), ex, omega_m=80.0, i_q=5.0,
                   T_s=90.0, T_r=60.0)
     m.R_series = 0.05
     dt, n = 2e-5, 2500
@@ -314,3 +321,79 @@ def test_series_resistance_and_bad_inputs(P, X):
         m.set_state(0.0, 0.0, float("inf"), 0.0)
     with pytest.raises(ParameterError, match="PMSMParams"):
         PMSMMotor(object())
+
+
+# ------------------------------------------------------------ magnetic saturation
+
+def test_saturation_flux_map_and_incremental_inductance(P):
+    """F_x = L0 i_sat atan(i/i_sat): odd, monotonic, bounded; F' = L0/(1+(i/i_sat)^2) (halved at
+    i_sat); the energy's derivative is i F'; the secant L is L0 (1 - i^2/(3 i_sat^2)) for small i."""
+    ax, en = SaturationParams.axis_flux, SaturationParams.axis_energy
+    L0, s = P.Lq, 6.0
+    i = np.linspace(-40.0, 40.0, 401)
+    F = np.array([ax(L0, s, x)[0] for x in i])
+    assert np.all(np.diff(F) > 0) and np.allclose(F, -F[::-1]) and np.max(np.abs(F)) < L0 * s * math.pi / 2
+    assert ax(L0, s, s)[1] == pytest.approx(L0 / 2)
+    h = 1e-5
+    for x in (-12.0, -1.0, 0.3, 6.0, 25.0):
+        assert ax(L0, s, x)[1] == pytest.approx((ax(L0, s, x + h)[0] - ax(L0, s, x - h)[0]) / (2 * h), rel=1e-7)
+        assert (en(L0, s, x + h) - en(L0, s, x - h)) / (2 * h) == pytest.approx(x * ax(L0, s, x)[1], rel=1e-6)
+    assert ax(L0, s, 0.5)[0] / 0.5 == pytest.approx(L0 * (1 - 0.25 / (3 * s * s)), rel=1e-4)
+    assert ax(L0, 0.0, 3.0) == (L0 * 3.0, L0) and en(L0, 0.0, 3.0) == 0.5 * L0 * 9.0
+
+
+def test_saturated_torque_is_the_coenergy_derivative(P, X):
+    """t_e = p dW'/dtheta_e at constant phase currents with W' = 3/2 sum (i_x F_x - W_x) + 3/2 psi_m.i."""
+    Pq = P.replace(Lq=0.003)
+    m = PMSMMotor(Pq, strong_extras(X).replace(saturation=SATURATED), T_r=70.0)
+    ax, en = SaturationParams.axis_flux, SaturationParams.axis_energy
+    rng = np.random.default_rng(6)
+    for _ in range(20):
+        th, ia, ib = rng.uniform(-4, 4), rng.uniform(-20, 20), rng.uniform(-20, 20)
+
+        def coenergy(the):
+            i_d, i_q = park(the, ia, ib)
+            fd, fq = m.flux_linkage(the)
+            wc = sum(i * ax(L, s, i)[0] - en(L, s, i) for L, s, i in ((Pq.Ld, 8.0, i_d), (Pq.Lq, 6.0, i_q)))
+            return 1.5 * wc + 1.5 * (fd * i_d + fq * i_q)
+
+        h = 1e-5
+        dW = (coenergy(th + h) - coenergy(th - h)) / (2 * h)
+        i_d, i_q = park(th, ia, ib)
+        assert m.electromagnetic_torque(i_d, i_q, th) == pytest.approx(Pq.p * dW, rel=1e-7, abs=1e-8)
+
+
+def test_saturated_current_rises_faster_at_high_current(P):
+    """At standstill a voltage step's di_q/dt is (u - R i)/L_q,inc(i_q): faster where L has fallen."""
+    sat = PMSMExtras(saturation=SaturationParams(i_sat_q=10.0))
+    m = PMSMMotor(P, sat)
+    for iq in (0.0, 10.0, 20.0):
+        d = m.derivatives((0.0, iq, 0.0, 0.0, 20.0, 20.0), 0.0, 50.0)
+        assert d[1] == pytest.approx((50.0 - P.R * iq) * (1 + (iq / 10.0) ** 2) / P.Lq, rel=1e-12)
+    assert m.current_flux(0.0, 10.0)[3] == pytest.approx(P.Lq / 2)
+
+
+def test_saturation_default_off_and_its_limit(P, X):
+    """Off by default (no section in the mapping, linear path); explicit zeros are the same run
+    bit for bit; a huge i_sat converges to the linear model; the section is validated."""
+    assert not X.saturation.active and "saturation" not in X.to_mapping()
+    assert PMSMExtras.from_mapping(X.to_mapping()) == X
+
+    def run(ex):
+        m = PMSMMotor(P.replace(Lq=0.0025), ex, omega_m=30.0, i_q=4.0)
+        for k in range(300):
+            m.step(1e-4, 5.0 * math.sin(k / 20), 30.0, 1.0)
+        return m.state
+
+    base = run(X)
+    assert run(X.with_overrides({"saturation": {"i_sat_d": 0.0, "i_sat_q": 0.0}})) == base
+    big = run(X.replace(saturation=SaturationParams(i_sat_d=1e5, i_sat_q=1e5)))
+    assert big != base
+    assert np.allclose(big, base, rtol=1e-7, atol=1e-9)
+    with_sat = X.with_overrides('{"saturation": {"i_sat_q": 6}}')
+    assert with_sat.to_mapping()["saturation"] == {"i_sat_d": 0.0, "i_sat_q": 6.0}
+    assert PMSMExtras.from_mapping(with_sat.to_mapping()) == with_sat
+    with pytest.raises(ParameterError, match=r"x\.saturation\.i_sat_q: must be >= 0"):
+        X.with_overrides({"saturation": {"i_sat_q": -1.0}}, "x")
+    with pytest.raises(ParameterError, match=r"x\.saturation: unknown parameter\(s\) L_sat"):
+        X.with_overrides({"saturation": {"L_sat": 1.0}}, "x")

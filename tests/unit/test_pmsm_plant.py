@@ -167,3 +167,29 @@ def test_stage_outputs_and_stamps():
         assert stamps == [k * 100_000 for k in range(101)], key
     last = [v for k, t, v in seen if k == "phase_currents" and t == 10_000_000][0]
     assert last["x"] > 1.0 and last["x"] + last["y"] + last["z"] == pytest.approx(0.0, abs=0.1)
+
+
+def test_stage_extras_parameter_sizes_the_truth_plant():
+    """``extras`` overlays PMSMExtras sections on the switched extras, validated, names the key."""
+    stage = PMSMPlantStage({"dt": DT, "harmonics": False, "cogging": False,
+                            "extras": '{"cogging": {"a1": 0.1}, "flux_emf": {"Psi_q6": 0.002}, '
+                                      '"thermal": {"C_s": 50.0}, "saturation": {"i_sat_q": 20.0}}',
+                            "thermal_speedup": 2.0})
+    ex = stage.extras
+    assert ex.cogging.a1 == 0.1 and ex.cogging.b2 == 0.0           # cogging switch off, a1 added
+    assert ex.flux.emf_coefficients(0.1).Psi_q6 == pytest.approx(0.002)
+    assert ex.thermal.C_s == 25.0 and ex.thermal.G_sa == grcar_pmac_extras().thermal.G_sa
+    assert ex.saturation.i_sat_q == 20.0 and stage.plant.motor.extras is ex
+    assert stage.describe()["extras"]["saturation"]["i_sat_q"] == 20.0
+    # YAML text works as well; empty text leaves the switched extras alone
+    assert PMSMPlantStage({"dt": DT, "extras": "saturation: {i_sat_d: 5}"}).extras.saturation.i_sat_d == 5.0
+    assert PMSMPlantStage({"dt": DT, "extras": ""}).extras == grcar_pmac_extras()
+    for text, msg in (('{"saturation": {"i_sat_q": -2}}', r"plant\.extras\.saturation\.i_sat_q: must be >= 0"),
+                      ('{"cogging": {"a9": 1}}', r"plant\.extras\.cogging: unknown parameter\(s\) a9"),
+                      ('{"magnets": {}}', r"plant\.extras: unknown section 'magnets'"),
+                      ('{"thermal": 3}', r"plant\.extras\.thermal: must be a mapping"),
+                      ('{"flux": {}, "flux_emf": {}}', r"plant\.extras: give flux or flux_emf"),
+                      ("[1, 2]", r"plant\.extras: must be a mapping of sections"),
+                      ("{a: [", r"plant\.extras: not valid JSON/YAML")):
+        with pytest.raises(ParameterError, match=msg):
+            PMSMPlantStage({"dt": DT, "extras": text})

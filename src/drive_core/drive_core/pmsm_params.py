@@ -39,7 +39,7 @@ from typing import Any, Mapping
 from .errors import ParameterError
 from .machines import PMSMParams, RatedValues, _param, _Validated
 
-__all__ = ["FluxHarmonics", "CoggingParams", "PMSMThermalParams", "PMSMExtras",
+__all__ = ["FluxHarmonics", "CoggingParams", "PMSMThermalParams", "SaturationParams", "PMSMExtras",
            "EMFCoefficients", "GRCAR_PMAC_EXTRAS", "grcar_pmac_extras", "cogging_base_order",
            "rated_current", "torque_constant"]
 
@@ -170,25 +170,72 @@ class PMSMThermalParams(_Validated):
 
 
 @dataclass(frozen=True)
+class SaturationParams(_Validated):
+    """Magnetic saturation of the stator iron: flux linkage saturating with the axis current.
+
+    Per axis ``x = d, q`` the current-dependent part of the flux linkage is
+    ``psi_x(i_x) = L_x0 i_sat,x atan(i_x / i_sat,x)`` (0 for ``i_sat,x = 0``: linear,
+    ``L_x0 i_x``), so the incremental (differential) inductance falls with current,
+
+    ``L_x,inc(i) = dpsi_x/di_x = L_x0 / (1 + (i / i_sat,x)^2)``,
+
+    and the secant inductance ``psi_x/i_x = L_x0 (1 - (i/i_sat,x)^2/3 + ...)`` (the diagnoser's
+    ``L (1 - k i^2)`` with ``k = 1/(3 i_sat^2)``). ``psi_x`` is monotonic and bounded by
+    ``L_x0 i_sat,x pi/2`` (a saturating iron, never a falling flux). Each axis saturates
+    with its own current only (no cross-saturation), so the flux map has a symmetric
+    Jacobian and derives from the magnetic energy
+    ``W_mag = 3/2 sum_x int_0^{i_x} i dpsi_x = 3/4 sum_x L_x0 i_sat,x^2 ln(1 + (i_x/i_sat,x)^2)``;
+    the torque is the co-energy derivative (:mod:`drive_plant.pmsm`). Default: off.
+    """
+
+    i_sat_d: float = _param("A", ">=0", "d-axis saturation current (L_d,inc halves at it); 0: linear", 0.0)
+    i_sat_q: float = _param("A", ">=0", "q-axis saturation current (L_q,inc halves at it); 0: linear", 0.0)
+
+    @property
+    def active(self) -> bool:
+        return self.i_sat_d > 0.0 or self.i_sat_q > 0.0
+
+    @staticmethod
+    def axis_flux(L0: float, i_sat: float, i: float) -> tuple[float, float]:
+        """``(psi_x(i), L_x,inc(i))`` [V s], [H] of one axis (linear for ``i_sat = 0``)."""
+        if i_sat <= 0.0:
+            return L0 * i, L0
+        x = i / i_sat
+        return L0 * i_sat * math.atan(x), L0 / (1.0 + x * x)
+
+    @staticmethod
+    def axis_energy(L0: float, i_sat: float, i: float) -> float:
+        """``int_0^i i' dpsi_x(i')`` [J per unit of the 3/2 factor]: ``L0 i_sat^2/2 ln(1 + (i/i_sat)^2)``."""
+        if i_sat <= 0.0:
+            return 0.5 * L0 * i * i
+        return 0.5 * L0 * i_sat * i_sat * math.log1p((i / i_sat) ** 2)
+
+
+@dataclass(frozen=True)
 class PMSMExtras:
-    """The PMSM plant's non-ideal effects: flux harmonics, cogging, thermal model."""
+    """The PMSM plant's non-ideal effects: flux harmonics, cogging, thermal model, saturation."""
 
     flux: FluxHarmonics = FluxHarmonics()
     cogging: CoggingParams = CoggingParams()
     thermal: PMSMThermalParams = PMSMThermalParams()
+    saturation: SaturationParams = SaturationParams()
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any] | None, section: str = "pmsm_extras") -> "PMSMExtras":
-        """From ``{"flux": {...}, "flux_emf": {...}, "cogging": {...}, "thermal": {...}}``.
+        """From ``{"flux": {...}, "flux_emf": {...}, "cogging": {...}, "thermal": {...},
+        "saturation": {...}}``.
 
         ``flux_emf`` gives the harmonics in the paper's EMF form (``Psi_d6``, ``Psi_d12``,
         ``Psi_q6``, ``Psi_q12``); it excludes ``flux``.
         """
         data = dict(data or {})
-        unknown = sorted(set(data) - {"flux", "flux_emf", "cogging", "thermal"})
+        unknown = sorted(set(data) - set(EXTRAS_SECTIONS))
         if unknown:
             raise ParameterError(f"{section}: unknown section(s) {', '.join(unknown)}; "
-                                 f"known: flux, flux_emf, cogging, thermal")
+                                 f"known: {', '.join(EXTRAS_SECTIONS)}")
+        for name, values in data.items():
+            if values is not None and not isinstance(values, Mapping):
+                raise ParameterError(f"{section}.{name}: must be a mapping of parameters, got {values!r}")
         if "flux" in data and "flux_emf" in data:
             raise ParameterError(f"{section}: give flux or flux_emf, not both")
         if "flux_emf" in data:
@@ -204,16 +251,68 @@ class PMSMExtras:
             flux = FluxHarmonics.from_mapping(data.get("flux"), f"{section}.flux")
         return cls(flux=flux,
                    cogging=CoggingParams.from_mapping(data.get("cogging"), f"{section}.cogging"),
-                   thermal=PMSMThermalParams.from_mapping(data.get("thermal"), f"{section}.thermal"))
+                   thermal=PMSMThermalParams.from_mapping(data.get("thermal"), f"{section}.thermal"),
+                   saturation=SaturationParams.from_mapping(data.get("saturation"), f"{section}.saturation"))
 
     def to_mapping(self) -> dict[str, Any]:
-        return {"flux": self.flux.to_mapping(), "cogging": self.cogging.to_mapping(),
-                "thermal": self.thermal.to_mapping()}
+        """The sections as plain data (``saturation`` only when active: descriptions of runs
+        without it stay as they were)."""
+        out = {"flux": self.flux.to_mapping(), "cogging": self.cogging.to_mapping(),
+               "thermal": self.thermal.to_mapping()}
+        if self.saturation.active:
+            out["saturation"] = self.saturation.to_mapping()
+        return out
+
+    def with_overrides(self, overrides: str | Mapping[str, Any] | None,
+                       section: str = "extras") -> "PMSMExtras":
+        """These extras with ``overrides`` (mapping or JSON/YAML text of sections) overlaid.
+
+        Each given section's keys replace those of the section here (``flux_emf`` replaces
+        the ``flux`` section as a whole); the result is validated by :meth:`from_mapping`, so
+        a bad key or value raises a :class:`ParameterError` naming ``section.key``. Empty
+        text or ``None``: unchanged. The PMSM counterpart of
+        :func:`drive_core.machines.load_machine_with_overrides`.
+        """
+        import yaml
+
+        from .yamlio import safe_load as _yaml_load
+
+        if overrides is None or (isinstance(overrides, str) and not overrides.strip()):
+            return self
+        if isinstance(overrides, str):
+            try:
+                overrides = _yaml_load(overrides)
+            except yaml.YAMLError as exc:
+                raise ParameterError(f"{section}: not valid JSON/YAML ({exc})") from None
+        if not isinstance(overrides, Mapping):
+            raise ParameterError(f"{section}: must be a mapping of sections "
+                                 f"({', '.join(EXTRAS_SECTIONS)}), got {overrides!r}")
+        data = self.to_mapping()
+        data["saturation"] = self.saturation.to_mapping()
+        for name, values in overrides.items():
+            if name not in EXTRAS_SECTIONS:
+                raise ParameterError(f"{section}: unknown section {name!r}; known: {', '.join(EXTRAS_SECTIONS)}")
+            if not isinstance(values, Mapping):
+                raise ParameterError(f"{section}.{name}: must be a mapping of parameters, got {values!r}")
+            if name == "flux_emf":
+                data.pop("flux", None)
+                data["flux_emf"] = dict(values)
+                continue
+            if name == "flux" and "flux_emf" in overrides:
+                raise ParameterError(f"{section}: give flux or flux_emf, not both")
+            merged = dict(data.get(name) or {})
+            merged.update(values)
+            data[name] = merged
+        return PMSMExtras.from_mapping(data, section)
 
     def replace(self, **sections) -> "PMSMExtras":
         """A copy with whole sections replaced, e.g. ``replace(cogging=CoggingParams())``."""
         import dataclasses
         return dataclasses.replace(self, **sections)
+
+
+#: The sections of :meth:`PMSMExtras.from_mapping`.
+EXTRAS_SECTIONS = ("flux", "flux_emf", "cogging", "thermal", "saturation")
 
 
 def cogging_base_order(Ns: int, p: int) -> int:

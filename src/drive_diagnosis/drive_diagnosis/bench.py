@@ -39,9 +39,9 @@ EFFECTS = {
            "current_sensor_offset", "current_sensor_gain"],
     "pmsm": ["cogging", "flux_harmonics", "coulomb_friction", "viscous_friction", "inertia_error",
              "back_emf_error", "dead_time", "current_sensor_offset", "current_sensor_gain",
-             "thermal_resistance"],
+             "thermal_resistance", "saturation"],
 }
-NEEDS_VOLTAGE = {"dead_time", "thermal_resistance", "current_sensor_gain", "flux_harmonics"}
+NEEDS_VOLTAGE = {"dead_time", "thermal_resistance", "current_sensor_gain", "flux_harmonics", "saturation"}
 DURATION = 2.0
 
 
@@ -101,11 +101,13 @@ SIZES = {
     "normal": {"coulomb": (0.01, 0.05), "viscous_pmsm": (0.01, 0.05), "viscous_dc": (0.1, 0.4),
                "inertia": (0.1, 0.5), "emf": (0.08, 0.2), "dead_time": (0.5e-6, 3e-6),
                "offset": (0.005, 0.03), "gain": (0.05, 0.15), "cogging": (0.005, 0.03),
-               "flux6": (0.01, 0.04), "flux12": (0.0, 0.02), "thermal": (20.0, 80.0)},
+               "flux6": (0.01, 0.04), "flux12": (0.0, 0.02), "thermal": (20.0, 80.0),
+               "saturation": (0.4, 0.7)},
     "hard": {"coulomb": (0.005, 0.012), "viscous_pmsm": (0.005, 0.012), "viscous_dc": (0.08, 0.12),
              "inertia": (0.1, 0.15), "emf": (0.06, 0.09), "dead_time": (0.2e-6, 0.5e-6),
              "offset": (0.002, 0.006), "gain": (0.04, 0.06), "cogging": (0.003, 0.006),
-             "flux6": (0.004, 0.01), "flux12": (0.0, 0.005), "thermal": (10.0, 25.0)},
+             "flux6": (0.004, 0.01), "flux12": (0.0, 0.005), "thermal": (10.0, 25.0),
+             "saturation": (0.3, 0.4)},
 }
 
 
@@ -193,43 +195,59 @@ def draw_case(rng, idx: int, machines=("dc", "pmsm"), sizes: str = "normal") -> 
             dT = _u(rng, *S["thermal"])
             sizes[e] = {"temperature_rise_K_target": dT}
             extras["thermal_target_K"] = dT
+        elif e == "saturation":
+            # the incremental q inductance falls by d at the rated current (atan flux map of
+            # drive_core.pmsm_params.SaturationParams): (I_r / i_sat)^2 = d / (1 - d)
+            d = _u(rng, *S["saturation"])
+            i_sat = Ir / math.sqrt(d / (1.0 - d))
+            extras["saturation"] = {"i_sat_q": i_sat}
+            sizes[e] = {"i_sat_q_A": i_sat, "Lq_inc_drop_at_rated": d,
+                        "k_sat_per_A2": 1.0 / (3.0 * i_sat ** 2)}
     return {"index": idx, "kind": kind, "machine": DC if kind == "dc" else PMSM, "hidden": hidden,
             "sizes": sizes, "nominal_overrides": nominal, "truth_overrides": truth, "extras": extras,
             "voltages": voltages, "seed": int(rng.integers(0, 2 ** 31 - 1))}
 
 
+def truth_extras(case: dict, duration: float = DURATION) -> dict:
+    """The PMSM truth plant's ``extras`` sections (the plant stage's public parameter,
+    overlaid on the scenario's switched-off harmonics and cogging): the hidden cogging, flux
+    harmonics, saturation, and for a winding temperature rise a small stator heat capacity."""
+    ex = {k: dict(case["extras"][k]) for k in ("cogging", "flux_emf", "saturation") if k in case["extras"]}
+    if "thermal_target_K" in case["extras"]:
+        # the winding heats by the target over the run at the benchmark's mean copper loss
+        # (about 6 W: 1.5 R |i|^2 at ~3.5 A rms)
+        ex["thermal"] = {"C_s": 6.0 * duration / case["extras"]["thermal_target_K"], "G_sa": 0.01, "G_sr": 0.0}
+    return ex
+
+
 def generate(case: dict, out: Path, duration: float = DURATION) -> Path:
-    """Run the case's experiment composed with the truth plant; write the bag (nominal description)."""
-    from drive_core.machines import load_machine_with_overrides
+    """Run the case's experiment composed with the truth plant; write the bag (nominal description).
+
+    Two scenarios of the same experiment: the *nominal* one (every node configured with the
+    detuned nominal model) is what the bag describes; the *truth* one differs only in the
+    plant node, configured through the plant stage's public parameters: ``machine_overrides``
+    = the machine file + the hidden contract parameters, and for a PMSM ``extras`` = the
+    hidden sized effects (:func:`truth_extras`). The run uses the truth scenario's stages.
+    """
+    import dataclasses
+
     from drive_rig.bagio import BagWriter
     from drive_rig.composed import ComposedRun
+    from drive_rig.scenarios import NodeSpec
 
     kind = case["kind"]
     sc = excitation_scenario(kind, case["nominal_overrides"], case["seed"], duration)
-    stages = sc.stages()
-    plant_stage = next(s for s in stages if s.master)
     # truth = the machine file + the hidden effect (the nominal detuning is the model's error)
     tr = {k: v for k, v in case["truth_overrides"].items() if v}
-    truth_spec = load_machine_with_overrides(case["machine"], json.dumps(tr) if tr else "")
-    if kind == "dc":
-        from drive_plant.dc_plant import DCDrivePlant
-        plant_stage.plant = DCDrivePlant(truth_spec, plant_stage.dt, seed=case["seed"])
-    else:
-        from drive_core.pmsm_params import PMSMExtras, grcar_pmac_extras
-        from drive_plant.pmsm_plant import PMSMDrivePlant
-        ex = grcar_pmac_extras().to_mapping()
-        ex["flux"] = {}
-        ex["cogging"] = dict(case["extras"].get("cogging", {}))
-        if "flux_emf" in case["extras"]:
-            ex.pop("flux")
-            ex["flux_emf"] = dict(case["extras"]["flux_emf"])
-        if "thermal_target_K" in case["extras"]:
-            # a small stator heat capacity: the winding heats by the target over the run at the
-            # benchmark's mean copper loss (about 6 W: 1.5 R |i|^2 at ~3.5 A rms)
-            ex["thermal"] = dict(ex["thermal"], C_s=6.0 * duration / case["extras"]["thermal_target_K"],
-                                 G_sa=0.01, G_sr=0.0)
-        extras = PMSMExtras.from_mapping(ex, "benchmark truth extras")
-        plant_stage.plant = PMSMDrivePlant(truth_spec, plant_stage.dt, seed=case["seed"], extras=extras)
+    plant_ns = sc.nodes["plant"]
+    cfg = dict(plant_ns.config, machine_overrides=json.dumps(tr) if tr else "")
+    if kind == "pmsm":
+        cfg["extras"] = json.dumps(truth_extras(case, duration))
+    truth_sc = dataclasses.replace(sc, nodes=dict(sc.nodes, plant=NodeSpec(
+        plant_ns.package, plant_ns.executable, plant_ns.stage, config=cfg)))
+    stages = truth_sc.stages()
+    plant_stage = next(s for s in stages if s.master)
+    extras = getattr(plant_stage, "extras", None)
     bag = out / f"case{case['index']:03d}"
     drop = set() if case["voltages"] else {"phase_voltages", "voltage_command"}
     drop |= {"temperature_stator", "temperature_rotor"}   # no winding sensors on the benchmark rig
@@ -253,6 +271,7 @@ MAGNITUDE_KEYS = {
     "current_sensor_offset": ("offset_A", "offset_A"), "current_sensor_gain": ("gain", "gain"),
     "cogging": ("amplitude_Nm", "amplitude_Nm"), "flux_harmonics": ("Psi_q6", "Psi_q6"),
     "thermal_resistance": ("temperature_rise_K", "temperature_rise_K"),
+    "saturation": ("i_sat_q_A", "i_sat_q_A"),
 }
 
 
@@ -280,7 +299,8 @@ def magnitude_error(effect: str, truth: dict, found: dict, kind: str) -> float |
         f = None if found.get("gain") is None else found["gain"] - 1.0
     else:
         k = {"dead_time": "dead_time_s", "current_sensor_offset": "offset_A", "cogging": "amplitude_Nm",
-             "flux_harmonics": "Psi_q6", "thermal_resistance": "temperature_rise_K"}.get(effect)
+             "flux_harmonics": "Psi_q6", "thermal_resistance": "temperature_rise_K",
+             "saturation": "i_sat_q_A"}.get(effect)
         if k:
             t, f = truth.get(k), found.get(k)
     if t is None or f is None or not t:
@@ -377,14 +397,29 @@ def _rig() -> list[str]:
 
 
 def run_bench(n: int = 10, seed: int = 1, out: str | Path | None = None, machines=("dc", "pmsm"),
-              baseline: bool = True, dev: int = 8, progress=print, sizes: str = "normal") -> dict:
-    """Generate ``n`` cases, diagnose each in a separate process, score; returns the summary."""
+              baseline: bool = True, dev: int = 8, progress=print, sizes: str = "normal",
+              effect: str | None = None) -> dict:
+    """Generate ``n`` cases, diagnose each in a separate process, score; returns the summary.
+
+    ``effect``: keep only drawn cases that hide this effect (the benchmark's draw conditioned
+    on it, alone or with a second effect); the baseline's development cases stay unconditioned.
+    """
+    if effect is not None:
+        known = sorted({e for m in machines for e in EFFECTS.get(m, [])})
+        if effect not in known:
+            from drive_core.errors import RigError
+            raise RigError(f"diagnose-bench --effect: {effect!r} is not hidden on {', '.join(machines)}; "
+                           f"known: {', '.join(known)}")
     out = Path(out) if out else Path("bags") / f"diagnose-bench-{seed}"
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(seed)
     truth_dir = out / "truth"
     truth_dir.mkdir(exist_ok=True)
-    cases = [draw_case(rng, i, machines, sizes) for i in range(n)]
+    cases = []
+    while len(cases) < n:
+        c = draw_case(rng, len(cases), machines, sizes)
+        if effect is None or effect in c["hidden"]:
+            cases.append(c)
     dev_rng = np.random.default_rng(seed + 10_000)
     dev_cases = [draw_case(dev_rng, 1000 + i, machines, sizes) for i in range(dev)] if baseline else []
     t0 = time.monotonic()
@@ -421,7 +456,8 @@ def run_bench(n: int = 10, seed: int = 1, out: str | Path | None = None, machine
                           "baseline": [e["name"] for e in (c.get("baseline") or {}).get("effects", [])]}
                          for c in cases]}
     (out / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
-    md = [f"# rig diagnose-bench --n {n} --seed {seed} --sizes {sizes}", "",
+    md = [f"# rig diagnose-bench --n {n} --seed {seed} --sizes {sizes}"
+          + (f" --effect {effect}" if effect else ""), "",
           table_md(s_proj, s_base), "", "Confusion matrix (rig diagnose):", "", confusion_md(s_proj), "",
           f"Held-out prediction-error rms reduction where an effect was present: median "
           f"{s_proj['held_out_reduction_median']}, share >= 3x: {s_proj['held_out_reduction_ge3']}",

@@ -27,6 +27,8 @@ def add_parsers(sub) -> None:
     s.add_argument("--no-baseline", action="store_true", help="skip the PySINDy baseline")
     s.add_argument("--sizes", choices=("normal", "hard"), default="normal",
                    help="effect size ranges (hard: the low end, just above the tuning tolerances)")
+    s.add_argument("--effect", help="only recordings hiding this effect (the draw conditioned on it), "
+                                    "e.g. saturation")
     s.add_argument("--timing", action="store_true",
                    help="instead: wall time of rig diagnose on a 20 s recording (DC and PMSM)")
     s.set_defaults(fn=cmd_bench)
@@ -61,7 +63,7 @@ def cmd_bench(args) -> int:
         return 0
     s = run_bench(n=args.n, seed=args.seed, out=args.out,
                   machines=tuple(m.strip() for m in args.machines.split(",") if m.strip()),
-                  baseline=not args.no_baseline, sizes=args.sizes)
+                  baseline=not args.no_baseline, sizes=args.sizes, effect=args.effect)
     print(s["markdown"])
     return 0
 

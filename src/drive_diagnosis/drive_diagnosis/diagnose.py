@@ -120,6 +120,10 @@ def diagnose(recording, model: str | Path | None = None, report_dir: str | Path 
         notes.append("only applied voltages recorded: converter effects (dead time) are inside the "
                      "measurement and cannot be seen")
     notes.append(f"nominal model: {nom.spec.name or nom.spec.machine} from {nom.source}")
+    if nom.extras is not None and nom.extras.saturation.active:
+        notes.append("the nominal model's saturation (extras.saturation) is not in the residual "
+                     "equations, which use the unsaturated inductances: a saturation found is the "
+                     "whole of it, not a correction")
     sel = Selector(ctx)
     cands = fx.candidates(ctx)
     log: list[str] = []

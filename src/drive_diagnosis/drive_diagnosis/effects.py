@@ -638,7 +638,27 @@ class Saturation(Effect):
         return drop > 0.03, f"L falls by {100 * drop:.1f} % at {imax:.2f} A"
 
     def parameters(self, th, sd, ctx):
-        return {"k_sat_per_A2": float(th[0]), "k_sat_sd": float(sd[0])}
+        i = ctx.a["i"] if ctx.sig.machine == "dc" else ctx.a["i_q"]
+        imax = float(np.percentile(np.abs(i), 99))
+        # the model-independent size: how far the secant inductance fell at the largest
+        # currents of the recording (the 99th percentile)
+        out = {"k_sat_per_A2": float(th[0]), "k_sat_sd": float(sd[0]),
+               "secant_L_drop": float(th[0]) * imax ** 2, "at_current_A": imax}
+        if th[0] > 0.0:
+            # the plant's atan flux map has the secant L (1 - i^2/(3 i_sat^2) + ...):
+            # i_sat = 1/sqrt(3 k), its sd by the delta method
+            i_sat = 1.0 / math.sqrt(3.0 * th[0])
+            out[f"i_sat_{'q' if ctx.sig.machine == 'pmsm' else 'a'}_A"] = i_sat
+            out["i_sat_sd"] = 0.5 * i_sat * float(sd[0]) / float(th[0])
+        return out
+
+    def apply(self, th, ctx, upd):
+        if ctx.sig.machine != "pmsm":
+            return "the DC plant has no saturation model (reported only)"
+        if not th[0] > 0.0:
+            return "inductance rising with current: not a saturation (reported only)"
+        upd.setdefault("extras", {}).setdefault("saturation", {})["i_sat_q"] = 1.0 / math.sqrt(3.0 * th[0])
+        return "extras.saturation (i_sat_q = 1/sqrt(3 k_sat): the atan flux map's small-current secant)"
 
 
 def candidates(ctx: Context) -> list[Effect]:

@@ -156,6 +156,8 @@ def nominal_model(rec, model_file: str | Path | None = None) -> NominalModel:
                 extras = extras.replace(flux=FluxHarmonics())
             if not plant_cfg.get("cogging", False):
                 extras = extras.replace(cogging=CoggingParams())
+            # the plant stage's sized extras (drive_plant.pmsm_plant_stage, parameter "extras")
+            extras = extras.with_overrides(plant_cfg.get("extras") or "", "the description's plant.extras")
     return NominalModel(spec=spec, extras=extras, source=source)
 
 

@@ -1,4 +1,4 @@
-"""Surface PMSM with flux harmonics, cogging, magnet heating (seed 003, Grčar et al. 2001).
+"""Surface PMSM with flux harmonics, cogging, magnet heating, saturation (seed 003, Grčar et al. 2001).
 
 States (SI): ``i_d, i_q`` [A] (rotor frame, amplitude-invariant Park, d axis on the magnet,
 ``theta_e = p theta_m``), ``omega_m`` [rad/s], ``theta_m`` [rad] (unwrapped), ``T_s``
@@ -53,6 +53,24 @@ stator, ``f_r P_fe`` into the rotor; friction heat goes to the bearings (ambient
 resistance ``R_series`` (cables, transistors; settable, the paper's "ohmic resistance as an
 adjustable parameter") adds to the voltage drop but not to the winding's heat.
 
+Magnetic saturation (optional, :class:`drive_core.pmsm_params.SaturationParams`, default
+off): the current part of each axis flux saturates with its own current,
+``psi_d = F_d(i_d) + psi_md``, ``psi_q = F_q(i_q) + psi_mq`` with
+``F_x(i) = L_x0 i_sat,x atan(i / i_sat,x)``, incremental inductance
+``L_x,inc = F_x' = L_x0 / (1 + (i/i_sat,x)^2)``. The same Faraday law gives
+
+.. math::
+
+    L_{d,inc}(i_d)\,\dot i_d &= u_d - R i_d + \omega_e F_q(i_q) - e_d, \quad
+    L_{q,inc}(i_q)\,\dot i_q = u_q - R i_q - \omega_e F_d(i_d) - e_q, \\
+    t_e &= \tfrac32 p\,(\Psi_d i_d + \Psi_q i_q + F_d(i_d) i_q - F_q(i_q) i_d)
+
+and the power balance above holds exactly with the magnetic energy
+``W_mag = 3/2 sum_x int_0^{i_x} i dF_x = 3/4 sum_x L_x0 i_sat,x^2 ln(1 + (i_x/i_sat,x)^2)``
+(each ``F_x`` depends on its own current only, so ``W_mag`` is a state function and the
+torque is the co-energy derivative at constant current). With ``F_x = L_x i`` all of this is
+the linear model; with saturation off the linear code path runs unchanged.
+
 Integrator: classic RK4 on plain floats, substeps from :func:`default_substeps`
 (``h |lambda| <= 0.1`` for the fastest of R/L, the 12th flux harmonic ``13 omega_e``, the
 highest cogging order, the regularised friction).
@@ -103,10 +121,18 @@ class PowerTerms:
 
 
 def default_substeps(params: PMSMParams, extras: PMSMExtras, dt: float, omega_m: float,
-                     omega_eps: float = 0.01, h_lambda: float = 0.1) -> int:
-    """RK4 substeps over ``dt`` so that ``h |lambda|_max <= h_lambda`` at speed ``omega_m``."""
+                     omega_eps: float = 0.01, h_lambda: float = 0.1, i_abs: float = 0.0) -> int:
+    """RK4 substeps over ``dt`` so that ``h |lambda|_max <= h_lambda`` at speed ``omega_m``.
+
+    With saturation the electrical pole ``R / L_inc`` grows with the current: it is taken at
+    the incremental inductances at ``1.5 i_abs`` (``i_abs`` = the present ``|i_dq|`` [A];
+    no effect without saturation).
+    """
     p = params
-    lam = max(p.R / min(p.Ld, p.Lq), 13.0 * p.p * abs(omega_m))
+    sat = extras.saturation
+    L_min = min(sat.axis_flux(p.Ld, sat.i_sat_d, 1.5 * i_abs)[1],
+                sat.axis_flux(p.Lq, sat.i_sat_q, 1.5 * i_abs)[1]) if sat.active else min(p.Ld, p.Lq)
+    lam = max(p.R / L_min, 13.0 * p.p * abs(omega_m))
     terms = extras.cogging.terms(p.Ns, p.p)
     if terms:
         lam = max(lam, terms[-1][0] * abs(omega_m))
@@ -125,8 +151,8 @@ class PMSMMotor:
         ``R`` [ohm] at ``T_ref``, ``Ld``, ``Lq`` [H], ``psi_pm`` [V s] at ``T_ref``, ``p``,
         ``J`` [kg m^2], ``B`` [N m s/rad], ``Ns``, ``T_coulomb`` [N m].
     extras : PMSMExtras, optional
-        Flux harmonics, cogging, thermal model (default: none of the first two, default
-        thermal data).
+        Flux harmonics, cogging, thermal model, saturation (default: none of the first two,
+        default thermal data, no saturation).
     i_d, i_q, omega_m, theta_m : float
         Initial state [A], [A], [rad/s], [rad].
     T_s, T_r : float, optional
@@ -162,6 +188,9 @@ class PMSMMotor:
         self._Tc = params.T_coulomb
         self._cog = extras.cogging.terms(params.Ns, params.p)
         self._th = th
+        sat = extras.saturation
+        self._sat = sat.active
+        self._isd, self._isq = sat.i_sat_d, sat.i_sat_q
         self._kh_m = th.k_h * params.p
         self._ke_m = th.k_e * params.p ** 2
         self.R_series = float(R_series)
@@ -255,11 +284,25 @@ class PMSMMotor:
         s = self.remanence_ratio(T_r)
         return -s * s * sum((a * math.sin(k * th) - b * math.cos(k * th)) / k for k, a, b in self._cog)
 
+    def current_flux(self, i_d=None, i_q=None) -> tuple[float, float, float, float]:
+        """``(F_d, F_q, L_d,inc, L_q,inc)``: current part of the stator flux [V s] and the
+        incremental inductances [H] (``(Ld i_d, Lq i_q, Ld, Lq)`` without saturation)."""
+        i_d = self.i_d if i_d is None else i_d
+        i_q = self.i_q if i_q is None else i_q
+        ax = self.extras.saturation.axis_flux
+        Fd, Ldi = ax(self._Ld, self._isd, i_d)
+        Fq, Lqi = ax(self._Lq, self._isq, i_q)
+        return Fd, Fq, Ldi, Lqi
+
     def electromagnetic_torque(self, i_d=None, i_q=None, theta_e=None, T_r=None) -> float:
-        """``t_e = 3/2 p (Psi_d i_d + Psi_q i_q + (Ld - Lq) i_d i_q)`` [N m] (paper eqs. (2)-(3))."""
+        """``t_e = 3/2 p (Psi_d i_d + Psi_q i_q + (Ld - Lq) i_d i_q)`` [N m] (paper eqs. (2)-(3));
+        with saturation ``3/2 p (Psi_d i_d + Psi_q i_q + F_d i_q - F_q i_d)`` (module docstring)."""
         i_d = self.i_d if i_d is None else i_d
         i_q = self.i_q if i_q is None else i_q
         Ed, Eq = self.emf_flux(theta_e, T_r)
+        if self._sat:
+            Fd, Fq, _, _ = self.current_flux(i_d, i_q)
+            return 1.5 * self._p * (Ed * i_d + Eq * i_q + Fd * i_q - Fq * i_d)
         return 1.5 * self._p * (Ed * i_d + Eq * i_q + (self._Ld - self._Lq) * i_d * i_q)
 
     def shaft_torque(self) -> float:
@@ -272,9 +315,13 @@ class PMSMMotor:
         return (a, -0.5 * a + 0.5 * math.sqrt(3.0) * b, -0.5 * a - 0.5 * math.sqrt(3.0) * b)
 
     def magnetic_energy(self, i_d=None, i_q=None) -> float:
-        """``W_mag = 3/4 (Ld i_d^2 + Lq i_q^2)`` [J] (the current-dependent stored energy)."""
+        """``W_mag = 3/4 (Ld i_d^2 + Lq i_q^2)`` [J] (the current-dependent stored energy);
+        with saturation ``3/2 sum_x int_0^{i_x} i dF_x`` (module docstring)."""
         i_d = self.i_d if i_d is None else i_d
         i_q = self.i_q if i_q is None else i_q
+        if self._sat:
+            en = self.extras.saturation.axis_energy
+            return 1.5 * (en(self._Ld, self._isd, i_d) + en(self._Lq, self._isq, i_q))
         return 0.75 * (self._Ld * i_d * i_d + self._Lq * i_q * i_q)
 
     # ------------------------------------------------------------ derivatives
@@ -305,9 +352,17 @@ class PMSMMotor:
         ed = we * Ed + a_dT * fd
         eq = we * Eq + a_dT * fq
         Ld, Lq = self._Ld, self._Lq
-        did = (ud - R * i_d + we * Lq * i_q - ed) / Ld
-        diq = (uq - R * i_q - we * Ld * i_d - eq) / Lq
-        te = 1.5 * p * (Ed * i_d + Eq * i_q + (Ld - Lq) * i_d * i_q)
+        if self._sat:
+            ax = self.extras.saturation.axis_flux
+            Fd, Ldi = ax(Ld, self._isd, i_d)
+            Fq, Lqi = ax(Lq, self._isq, i_q)
+            did = (ud - R * i_d + we * Fq - ed) / Ldi
+            diq = (uq - R * i_q - we * Fd - eq) / Lqi
+            te = 1.5 * p * (Ed * i_d + Eq * i_q + Fd * i_q - Fq * i_d)
+        else:
+            did = (ud - R * i_d + we * Lq * i_q - ed) / Ld
+            diq = (uq - R * i_q - we * Ld * i_d - eq) / Lq
+            te = 1.5 * p * (Ed * i_d + Eq * i_q + (Ld - Lq) * i_d * i_q)
         tc = 0.0
         for k, a, b in self._cog:
             tc += a * math.cos(k * th) + b * math.sin(k * th)
@@ -380,8 +435,8 @@ class PMSMMotor:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise InputError(f"pmsm.step: {name} must be a finite number, got {v!r}")
         ab = _frame(frame)
-        n = default_substeps(self.params, self.extras, dt, self.omega_m, self.omega_eps) \
-            if substeps is None else int(substeps)
+        n = default_substeps(self.params, self.extras, dt, self.omega_m, self.omega_eps,
+                             i_abs=math.hypot(self.i_d, self.i_q)) if substeps is None else int(substeps)
         if n < 1:
             raise InputError(f"pmsm.step: substeps must be >= 1, got {substeps!r}")
         h = dt / n

@@ -16,8 +16,8 @@ One call of :meth:`PMSMDrivePlant.step` is one control period ``t_k -> t_{k+1}``
    mean of the exponential segment, ``T_inf + (T_L0 - T_inf) tau/dt (1 - e^{-dt/tau})``
    (the load machine's own state is advanced exactly). Its inertia is in the machine's ``J``.
 3. **Motor** (:class:`~drive_plant.pmsm.PMSMMotor`): dq model with the 6th/12th flux
-   harmonics, cogging and the two-node thermal model (magnet flux falls with the magnet
-   temperature), RK4 substeps (default: :func:`~drive_plant.pmsm.default_substeps` at the
+   harmonics, cogging, the two-node thermal model (magnet flux falls with the magnet
+   temperature) and optional magnetic saturation (``extras.saturation``), RK4 substeps (default: :func:`~drive_plant.pmsm.default_substeps` at the
    speed of ``t_k``, recomputed every period).
 4. **Gate blocking** (``enable=False`` or a refused command). With all six devices off a
    phase current can only flow through the freewheel diodes *against* the DC link. For a
@@ -163,8 +163,8 @@ class PMSMDrivePlant:
     omega0 : float
         Initial speed [rad/s] (currents, angle and load torque start at 0).
     extras : PMSMExtras, optional
-        Flux harmonics, cogging, thermal data (default ``PMSMExtras()``: sinusoidal flux,
-        no cogging, the default thermal model). The rig's Grčar values are
+        Flux harmonics, cogging, thermal data, saturation (default ``PMSMExtras()``:
+        sinusoidal flux, no cogging, the default thermal model, no saturation). The rig's Grčar values are
         :func:`drive_core.pmsm_params.grcar_pmac_extras`. Temperatures start at ``T_amb``.
 
     Raises
@@ -239,7 +239,8 @@ class PMSMDrivePlant:
         if self.substeps is not None:
             return self.substeps
         m = self.motor
-        return default_substeps(self.params, self.extras, self.dt, m.omega_m, m.omega_eps)
+        return default_substeps(self.params, self.extras, self.dt, m.omega_m, m.omega_eps,
+                                i_abs=math.hypot(m.i_d, m.i_q))
 
     def _open_stator(self, T_L: float) -> tuple[float, float]:
         """Advance one period with the stator open (``i = 0``); the mean EMF ``(v_alpha, v_beta)``."""

@@ -14,6 +14,14 @@ Non-ideal effects: the thermal model is always on; ``harmonics`` and ``cogging``
 docs/pmsm.md) on or off. They are applied to whichever PMSM ``machine`` names (cogging
 needs its ``Ns``).
 
+``extras`` overlays sections of :class:`drive_core.pmsm_params.PMSMExtras` (JSON/YAML text,
+``{"cogging": {"a1": 0.1}, "saturation": {"i_sat_q": 20.0}}``) on the extras the two switches
+leave, key by key within a section (``flux_emf`` replaces ``flux``), validated by
+:meth:`~drive_core.pmsm_params.PMSMExtras.with_overrides` (a bad key or value raises a
+``ParameterError`` naming ``plant.extras.<section>.<key>``): the sized effects of a truth
+plant, as ``machine_overrides`` sizes its contract parameters. Applied before
+``thermal_speedup``.
+
 ``torque_sensor`` puts an in-line torque transducer on the motor shaft (not in the paper's
 rig, which has none; the rig's check of the torque estimate): ``shaft.effort`` = the
 air-gap torque ``t_e + t_c`` [N m] sampled at ``t_{k+1}`` (ideal sensor, no noise); without it
@@ -47,6 +55,8 @@ class PMSMPlantStage(DrivePlantStage):
         ParamSpec("harmonics", True, "6th/12th flux-linkage harmonics (GRCAR_PMAC_EXTRAS)"),
         ParamSpec("cogging", True, "cogging torque (GRCAR_PMAC_EXTRAS)"),
         ParamSpec("torque_sensor", False, "publish the air-gap torque t_e + t_c in shaft.effort [N m]"),
+        ParamSpec("extras", "", "JSON/YAML sections of drive_core.pmsm_params.PMSMExtras (flux, flux_emf, "
+                                "cogging, thermal, saturation) overlaid on the switched extras (the truth plant)"),
         ParamSpec("thermal_speedup", 1.0, "divide the heat capacities C_s, C_r by this factor (>= 1): "
                                           "accelerated heating"),
     )
@@ -62,6 +72,7 @@ class PMSMPlantStage(DrivePlantStage):
             extras = extras.replace(flux=FluxHarmonics())
         if not c["cogging"]:
             extras = extras.replace(cogging=CoggingParams())
+        extras = extras.with_overrides(c["extras"], "plant.extras")
         k = c["thermal_speedup"]
         if not (math.isfinite(k) and k >= 1.0):
             raise ParameterError(f"plant.thermal_speedup: must be a finite number >= 1, got {k!r}")
