@@ -278,6 +278,14 @@ def warm_up(im: bool = True) -> float:
     for name in ("speed_step", "im_speed_step") if im else ("speed_step",):
         sc = scenarios.make(name, duration=0.002)
         ComposedRun(sc.stages()).run(sc.duration)
+    if im:
+        # the per-stage path too, as the node processes call it: a kernel specialisation
+        # compiled in a node mid-run stalls the lockstep graph for seconds (the supervisor's
+        # watchdog then sees a silent plant), so every rig's stages are exercised here once
+        for name in ("speed_step", "load_step", "overload", "seed_closed_loop_step",
+                     "im_speed_step", "pmsm_speed_step"):
+            sc = scenarios.make(name, duration=0.01)
+            ComposedRun(sc.stages(), fused=False).run(sc.duration)
     return time.perf_counter() - t0
 
 
