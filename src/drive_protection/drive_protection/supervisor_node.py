@@ -46,12 +46,20 @@ class SupervisorNode(StageNode):
         elif key == "phase_currents":
             self.meas_stamp, self.meas_wall = t_ns, now
 
+    def _armed(self) -> bool:
+        """The watchdog judges silence once the loop has run two periods.
+
+        At start-up the controller's first command can lag the first measurement by the
+        discovery time, and each process's first periods load its compiled kernels from the
+        cache (a second or more on a loaded machine): a real drive's watchdog has the same
+        start-up grace. A node that never starts is caught by the plant's own input timeout.
+        """
+        return (self.cmd_stamp is not None and self.meas_stamp is not None
+                and self.meas_stamp >= 2 * self.stage.dt_ns)
+
     def _last_seen(self, now):
         """Wall times at which each watched input was last *not owed* (see module doc)."""
-        if self.meas_stamp is None or self.cmd_stamp is None:
-            # armed once the controller has spoken (as the tick): at start-up its first
-            # command can lag the first measurement by discovery time on a loaded machine;
-            # a controller that never starts is caught by the plant's own input timeout
+        if not self._armed():
             return {k: now for k in self.stage.WATCHED}
         if self.cmd_stamp is None or self.cmd_stamp < self.meas_stamp:
             return {"voltage_command": self.meas_wall, "phase_currents": now}
@@ -62,8 +70,8 @@ class SupervisorNode(StageNode):
         return self.stage.step(self.k, t_k, inputs, last_seen=self._last_seen(now), now=now)
 
     def _watchdog_tick(self):
-        if not self.ready or self.cmd_stamp is None or self.run_finished:
-            return  # armed once the controller has spoken, disarmed at the end of the run
+        if not self.ready or not self._armed() or self.run_finished:
+            return  # armed once the loop has run, disarmed at the end of the run
         now = time.monotonic()
         outputs = self.stage.watchdog(self._last_seen(now), now)
         if outputs:
