@@ -59,6 +59,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from drive_core.transforms import clarke, inverse_clarke, inverse_park, park  # noqa: F401 - re-exported
 from drive_core.errors import InputError, ParameterError
 from drive_core.machines import InductionMachineParams
 
@@ -100,31 +101,7 @@ def _wrap(theta: float) -> float:
 
 # --------------------------------------------------------------------------- transforms
 
-def clarke(i_a: float, i_b: float, i_c: float) -> tuple[float, float]:
-    """Amplitude-invariant Clarke transform ``(alpha, beta)`` of three phase quantities.
-
-    ``x_alpha = (2 x_a - x_b - x_c)/3``, ``x_beta = (x_b - x_c)/sqrt(3)`` (any zero sequence
-    is discarded).
-    """
-    return (2.0 * i_a - i_b - i_c) / 3.0, (i_b - i_c) / _SQRT3
-
-
-def inverse_clarke(x_alpha: float, x_beta: float) -> tuple[float, float, float]:
-    """Phase quantities ``(a, b, c)`` of an ``(alpha, beta)`` vector (no zero sequence)."""
-    h = 0.5 * _SQRT3 * x_beta
-    return x_alpha, -0.5 * x_alpha + h, -0.5 * x_alpha - h
-
-
-def park(x_alpha: float, x_beta: float, theta: float) -> tuple[float, float]:
-    """Rotate a stationary vector into the frame at angle ``theta`` [rad]: ``(d, q)``."""
-    c, s = math.cos(theta), math.sin(theta)
-    return c * x_alpha + s * x_beta, -s * x_alpha + c * x_beta
-
-
-def inverse_park(x_d: float, x_q: float, theta: float) -> tuple[float, float]:
-    """Rotate a ``(d, q)`` vector of the frame at ``theta`` [rad] back to ``(alpha, beta)``."""
-    c, s = math.cos(theta), math.sin(theta)
-    return c * x_d - s * x_q, s * x_d + c * x_q
+# clarke, inverse_clarke, park, inverse_park: drive_core.transforms (imported above)
 
 
 def limit_voltage(u_d: float, u_q: float, u_max: float) -> tuple[float, float, bool]:

@@ -48,18 +48,16 @@ import math
 from drive_core.errors import InputError, ParameterError
 from drive_core.machines import load_machine_with_overrides
 from drive_core.pmsm_params import grcar_pmac_extras
+from drive_core.transforms import clarke, park
 from drive_core.stage import InputSpec, ParamSpec, Stage
 
 from .pmsm_flux_estimator import FluxAndResistanceEstimator, FourierFluxEstimator, ResistanceEstimator
 
-_SQRT3 = math.sqrt(3.0)
 
 
 def abc_to_dq(a: float, b: float, c: float, theta_e: float) -> tuple[float, float]:
     """Amplitude-invariant Clarke + Park (zero sequence discarded): ``(d, q)`` at ``theta_e``."""
-    x_al, x_be = (2.0 * a - b - c) / 3.0, (b - c) / _SQRT3
-    co, si = math.cos(theta_e), math.sin(theta_e)
-    return co * x_al + si * x_be, -si * x_al + co * x_be
+    return park(*clarke(a, b, c), theta_e)
 
 
 class PMSMFluxEstimatorStage(Stage):

@@ -74,6 +74,7 @@ import numpy as np
 from drive_core.errors import InputError, ParameterError
 from drive_core.im_params import DeepBarRotorParams, LadderParams, ThermalParams
 from drive_core.machines import ConverterParams, InductionMachineParams, MachineSpec
+from drive_core.transforms import clarke, inverse_clarke  # noqa: F401 - re-exported
 
 from .deep_bar import DeepBarRotor
 from .induction_motor import InductionMotor, default_substeps
@@ -86,16 +87,6 @@ _S32 = 0.5 * SQRT3
 _TWO_PI = 2.0 * math.pi
 #: below this rotor-flux magnitude [V s] the slip frequency is undefined (previous value held)
 _PSI_MIN = 1.0e-3
-
-
-def clarke(a: float, b: float, c: float) -> tuple[float, float]:
-    """Amplitude-invariant Clarke transform; drops the zero sequence: ``(alpha, beta)``."""
-    return (2.0 * a - b - c) / 3.0, (b - c) / SQRT3
-
-
-def inverse_clarke(alpha: float, beta: float) -> tuple[float, float, float]:
-    """``(a, b, c)`` of a space vector (zero sequence 0)."""
-    return alpha, -0.5 * alpha + _S32 * beta, -0.5 * alpha - _S32 * beta
 
 
 class ThreePhaseInverter:
@@ -257,6 +248,39 @@ def _number(value, name: str) -> float:
         return float(value)
     except (TypeError, ValueError):
         raise InputError(f"{name}: must be a number, got {value!r}") from None
+
+
+def checked_command(who: str, v_abc_ref, T_load_cmd, enable, t_ns: int, T_prev: float):
+    """A three-phase plant's period command, checked: ``(v_abc, T_load, enable, message)``.
+
+    ``v_abc_ref`` must be three numbers and ``T_load_cmd`` a number (else
+    :class:`InputError` naming ``who``); a non-finite one is refused: the gates are blocked
+    for this period, a non-finite load command is replaced by ``T_prev`` (the load machine
+    keeps its previous command) and ``message`` names what was refused (else None).
+    """
+    try:
+        n_ref = len(v_abc_ref)
+    except TypeError:
+        raise InputError(f"{who}: v_abc_ref must be three numbers, got {v_abc_ref!r}") from None
+    if n_ref != 3:
+        raise InputError(f"{who}: v_abc_ref must be three numbers, got {v_abc_ref!r}")
+    v = tuple(_number(x, f"{who}: v_abc_ref[{i}]") for i, x in enumerate(v_abc_ref))
+    T = _number(T_load_cmd, f"{who}: T_load_cmd")
+    enable = bool(enable)
+    message = None
+    v_ok = all(math.isfinite(x) for x in v)
+    if not (v_ok and math.isfinite(T)):
+        refused = []
+        if not v_ok:
+            refused.append(f"v_abc_ref = {v!r} V")
+        if not math.isfinite(T):
+            refused.append(f"T_load_cmd = {T!r} N m")
+        message = (f"refused non-finite {' and '.join(refused)} at t = {t_ns} ns: "
+                   f"gates blocked for this period (zero torque), command not applied")
+        enable = False
+        if not math.isfinite(T):
+            T = T_prev
+    return v, T, enable, message
 
 
 def _finite(value, name: str) -> float:
@@ -504,28 +528,8 @@ class IMDrivePlant:
         InputError
             If ``v_abc_ref`` is not three numbers or ``T_load_cmd`` not a number.
         """
-        try:
-            n_ref = len(v_abc_ref)
-        except TypeError:
-            raise InputError(f"im_plant.step: v_abc_ref must be three numbers, got {v_abc_ref!r}") from None
-        if n_ref != 3:
-            raise InputError(f"im_plant.step: v_abc_ref must be three numbers, got {v_abc_ref!r}")
-        v = tuple(_number(x, f"im_plant.step: v_abc_ref[{i}]") for i, x in enumerate(v_abc_ref))
-        T = _number(T_load_cmd, "im_plant.step: T_load_cmd")
-        enable = bool(enable)
-        message = None
-        v_ok = all(math.isfinite(x) for x in v)
-        if not (v_ok and math.isfinite(T)):
-            refused = []
-            if not v_ok:
-                refused.append(f"v_abc_ref = {v!r} V")
-            if not math.isfinite(T):
-                refused.append(f"T_load_cmd = {T!r} N m")
-            message = (f"refused non-finite {' and '.join(refused)} at t = {self.t_ns} ns: "
-                       f"gates blocked for this period (zero torque), command not applied")
-            enable = False
-            if not math.isfinite(T):
-                T = self.load.T_cmd
+        v, T, enable, message = checked_command("im_plant.step", v_abc_ref, T_load_cmd, enable,
+                                                self.t_ns, self.load.T_cmd)
         load = self.load
         T_L0 = load.T_L
         T_inf = load.limit(T)

@@ -53,11 +53,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drive_core.errors import InputError, ParameterError
+from drive_core.errors import ParameterError
 from drive_core.machines import MachineSpec, PMSMParams
 from drive_core.pmsm_params import PMSMExtras
 
-from .im_plant import ThreePhaseInverter, _number, inverse_clarke
+from .im_plant import ThreePhaseInverter, checked_command, inverse_clarke
 from .load_machine import LoadMachine
 from .pmsm import PMSMMotor, default_substeps, inv_park
 from .sensors import CurrentADC, IncrementalEncoder
@@ -287,28 +287,8 @@ class PMSMDrivePlant:
         InputError
             If ``v_abc_ref`` is not three numbers or ``T_load_cmd`` not a number.
         """
-        try:
-            n_ref = len(v_abc_ref)
-        except TypeError:
-            raise InputError(f"pmsm_plant.step: v_abc_ref must be three numbers, got {v_abc_ref!r}") from None
-        if n_ref != 3:
-            raise InputError(f"pmsm_plant.step: v_abc_ref must be three numbers, got {v_abc_ref!r}")
-        v = tuple(_number(x, f"pmsm_plant.step: v_abc_ref[{i}]") for i, x in enumerate(v_abc_ref))
-        T = _number(T_load_cmd, "pmsm_plant.step: T_load_cmd")
-        enable = bool(enable)
-        message = None
-        v_ok = all(math.isfinite(x) for x in v)
-        if not (v_ok and math.isfinite(T)):
-            refused = []
-            if not v_ok:
-                refused.append(f"v_abc_ref = {v!r} V")
-            if not math.isfinite(T):
-                refused.append(f"T_load_cmd = {T!r} N m")
-            message = (f"refused non-finite {' and '.join(refused)} at t = {self.t_ns} ns: "
-                       f"gates blocked for this period (zero torque), command not applied")
-            enable = False
-            if not math.isfinite(T):
-                T = self.load.T_cmd
+        v, T, enable, message = checked_command("pmsm_plant.step", v_abc_ref, T_load_cmd, enable,
+                                                self.t_ns, self.load.T_cmd)
         load = self.load
         dt = self.dt
         T_inf = load.limit(T)
