@@ -21,6 +21,7 @@ setup(
             "scenario = drive_rig.scenario_node:main",
             "recorder = drive_rig.recorder_node:main",
             "replay = drive_rig.replay_node:main",
+            "container = drive_rig.container:main",
             "rig = drive_rig.cli:main"
         ],
     },

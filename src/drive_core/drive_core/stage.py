@@ -70,6 +70,9 @@ class Stage:
     OUTPUTS: tuple = ()
     leading = False           # outputs are stamped t_k + dt (plant, scenario)
     master = False            # owns time: steps t_k -> t_k+1 (the plant)
+    # the ROS node shell ("module:Class") that hosts this stage; None: drive_ros.node.StageNode
+    # (a string, so the pure core never imports rclpy)
+    NODE_SHELL: str | None = None
 
     @classmethod
     def param_specs(cls) -> tuple:

@@ -3,11 +3,10 @@
 from drive_ros.main import stage_main
 
 from .dc_plant_stage import DCPlantStage
-from .plant_node import PlantNode
 
 
 def main(args=None):
-    stage_main(DCPlantStage, PlantNode, args)
+    stage_main(DCPlantStage, args=args)
 
 
 if __name__ == "__main__":

@@ -3,11 +3,10 @@
 from drive_ros.main import stage_main
 
 from .im_plant_stage import IMPlantStage
-from .plant_node import PlantNode
 
 
 def main(args=None):
-    stage_main(IMPlantStage, PlantNode, args)
+    stage_main(IMPlantStage, args=args)
 
 
 if __name__ == "__main__":

@@ -31,6 +31,7 @@ class DrivePlantStage(Stage):
 
     name = "plant"
     master = True
+    NODE_SHELL = "drive_plant.plant_node:PlantNode"
     leading = True
     # the supervisor's limits of the previous period: it works beside the controller, off
     # the loop's critical path (a DSP's protection interrupt acts one period later too)

@@ -3,11 +3,10 @@
 from drive_ros.main import stage_main
 
 from .pmsm_plant_stage import PMSMPlantStage
-from .plant_node import PlantNode
 
 
 def main(args=None):
-    stage_main(PMSMPlantStage, PlantNode, args)
+    stage_main(PMSMPlantStage, args=args)
 
 
 if __name__ == "__main__":

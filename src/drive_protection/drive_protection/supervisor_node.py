@@ -86,7 +86,7 @@ class SupervisorNode(StageNode):
 
 
 def main(args=None):
-    stage_main(SupervisorStage, SupervisorNode, args)
+    stage_main(SupervisorStage, args=args)
 
 
 if __name__ == "__main__":

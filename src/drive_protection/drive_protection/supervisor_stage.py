@@ -38,6 +38,7 @@ class SupervisorStage(Stage):
     """Energy-meter overcurrent protection, overspeed trip, NaN trip and watchdog."""
 
     name = "supervisor"
+    NODE_SHELL = "drive_protection.supervisor_node:SupervisorNode"
     PARAMS = (
         ParamSpec("machine", "festo_emms_as_70", "machine whose rated values set the limits"),
         ParamSpec("machine_overrides", "", "JSON/YAML sections overlaid on the machine"),

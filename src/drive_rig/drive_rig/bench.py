@@ -52,8 +52,9 @@ def minimal_loop(sc: scenarios.Scenario) -> scenarios.Scenario:
 
 
 def graph_steps_per_second(duration: float, record: bool, dt: float = 1e-4,
-                           minimal: bool = False) -> dict:
-    """Lockstep periods per wall second of the speed-step graph, from the plant's own count."""
+                           minimal: bool = False, container: bool = False) -> dict:
+    """Lockstep periods per wall second of the speed-step graph, from the plant's own count;
+    ``container``: its nodes in one container process (drive_rig.container)."""
     from .graph import run_graph
 
     sc = scenarios.make("speed_step", duration=duration, dt=dt)
@@ -61,7 +62,7 @@ def graph_steps_per_second(duration: float, record: bool, dt: float = 1e-4,
         sc = minimal_loop(sc)
     tmp = Path(tempfile.mkdtemp(prefix="rig-bench-"))
     bag = tmp / "bag" if record else None
-    g = run_graph(sc, bag, log_dir=tmp / "logs")
+    g = run_graph(sc, bag, log_dir=tmp / "logs", container=container)
     text = g.logs["plant"].read_text(errors="replace")
     m = _RATE.search(text)
     if not m:
@@ -194,6 +195,8 @@ def run_bench(duration: float = 3.0, quick: bool = False, dt: float = 1e-4) -> s
     results["graph_minimal"] = graph_steps_per_second(sim_s, record=False, dt=dt, minimal=True)
     results["graph"] = graph_steps_per_second(sim_s, record=False, dt=dt)
     results["graph_recorded"] = graph_steps_per_second(sim_s, record=True, dt=dt)
+    results["container"] = graph_steps_per_second(sim_s, record=False, dt=dt, container=True)
+    results["container_recorded"] = graph_steps_per_second(sim_s, record=True, dt=dt, container=True)
     results["pingpong_events_after"] = rclpy_pingpong_rate(duration_s=ping_s, executor="events")
     from .fused import warm_up
 
@@ -206,6 +209,7 @@ def run_bench(duration: float = 3.0, quick: bool = False, dt: float = 1e-4) -> s
                 + results["pingpong_events_after"]["round_trips_per_s"])
     g, gr = results["graph"]["steps_per_s"], results["graph_recorded"]["steps_per_s"]
     gm = results["graph_minimal"]["steps_per_s"]
+    gc, gcr = results["container"]["steps_per_s"], results["container_recorded"]["steps_per_s"]
     c, ge = results["composed"]["sim_seconds_per_wall_second"], results["gem"]["sim_seconds_per_wall_second"]
     lines = [
         "rig bench (ratios measured side by side in this run)",
@@ -215,6 +219,9 @@ def run_bench(duration: float = 3.0, quick: bool = False, dt: float = 1e-4) -> s
         f"  lockstep graph, 5 node processes:           {g:,.0f} steps/s  -> {g / rt:.2f} of ping-pong per hop "
         f"(target >= 0.80)",
         f"  lockstep graph + recorder:                  {gr:,.0f} steps/s  -> {gr / rt:.2f} per hop",
+        f"  the 5 nodes in one container process:       {gc:,.0f} steps/s  -> {gc / rt:.2f} of ping-pong per hop "
+        f"(target >= 0.80)",
+        f"  container + recorder process:               {gcr:,.0f} steps/s  -> {gcr / rt:.2f} per hop",
         f"  composed, fused (whole loop compiled):      {c:,.3f} sim s / wall s "
         f"({results['composed']['steps_per_s']:,.0f} steps/s; kernels compiled or loaded "
         f"from cache before timing: {results['fused_warm_up_s']:.2f} s)",

@@ -154,8 +154,9 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("run", help="run a named experiment")
     s.add_argument("scenario")
     s.add_argument("-p", "--param", action="append", metavar="NAME=VALUE", help="scenario parameter")
-    s.add_argument("--mode", choices=("graph", "composed"), default="graph",
-                   help="graph: one ROS process per node (default); composed: one process, no middleware")
+    s.add_argument("--mode", choices=("graph", "container", "composed"), default="graph",
+                   help="graph: one ROS process per node (default); container: the same ROS nodes in "
+                        "one process (drive_rig container); composed: one process, no middleware")
     s.add_argument("-o", "--out", help="bag directory to write (default bags/<scenario>-<mode>-<time>)")
     s.add_argument("--no-plot", action="store_true")
     s.add_argument("-q", "--quiet", action="store_true")

@@ -14,6 +14,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from drive_core.errors import RigError
+
 from . import scenarios
 from .composed import ComposedRun
 
@@ -107,9 +109,15 @@ def run_composed(scenario: scenarios.Scenario, bag: Path, progress=None) -> tupl
     return counts, text
 
 
+#: graph: a process per node; container: the nodes in one process; composed: no middleware
+MODES = ("graph", "container", "composed")
+
+
 def run_experiment(name: str, params: dict | None = None, mode: str = "graph",
                    out: Path | None = None, plot: bool = True, progress: bool = True,
                    timeout: float = 1800.0) -> ExperimentResult:
+    if mode not in MODES:
+        raise RigError(f"run mode must be one of {', '.join(MODES)}, got {mode!r}")
     scenario = scenarios.make(name, **(params or {}))
     stamp = time.strftime("%Y%m%d-%H%M%S")
     bag = Path(out) if out else bags_dir() / f"{name}-{mode}-{stamp}"
@@ -127,10 +135,13 @@ def run_experiment(name: str, params: dict | None = None, mode: str = "graph",
 
             scenario = dataclasses.replace(scenario, record_every=1)
 
+        container = mode == "container"
         if progress:
-            print(f"{name}: running {len(scenario.nodes)} nodes + recorder as ROS processes ...",
+            where = "in one container process" if container else "as ROS processes"
+            print(f"{name}: running {len(scenario.nodes)} nodes {where} + recorder ...",
                   file=sys.stderr, flush=True)
-        g = run_graph(scenario, bag, log_dir=bag.parent / f".{bag.name}.logs", timeout=timeout)
+        g = run_graph(scenario, bag, log_dir=bag.parent / f".{bag.name}.logs", timeout=timeout,
+                      container=container)
         result.recorder_report = g.recorder_report
         result.ok = "INCOMPLETE" not in g.recorder_report
     result.wall_time = time.monotonic() - t0

@@ -88,11 +88,15 @@ def params_document(scenario: Scenario, record: bool, overrides: dict | None = N
 
 def run_graph(scenario: Scenario, bag: Path | None, log_dir: Path | None = None,
               timeout: float = 600.0, domain_id: int | None = None,
-              node_overrides: dict | None = None, on_started=None) -> GraphResult:
+              node_overrides: dict | None = None, on_started=None,
+              container: bool = False) -> GraphResult:
     """Run ``scenario`` as a multi-process ROS graph; record into ``bag`` unless None.
 
-    ``on_started(processes)`` is called once all processes are started (tests use it to
-    kill a node mid-run).
+    ``container``: the scenario's nodes in one process (drive_rig.container, one executor;
+    the recorder stays a process of its own); ``logs`` and ``returncodes`` then name the
+    container's log and exit code for every node. ``on_started(processes)`` is called once
+    all processes are started (tests use it to kill a node mid-run), with the container
+    under the key ``"container"``.
     """
     scenario = with_overrides(scenario, node_overrides)
     log_dir = Path(log_dir or tempfile.mkdtemp(prefix=f"rig-{scenario.name}-"))
@@ -108,6 +112,7 @@ def run_graph(scenario: Scenario, bag: Path | None, log_dir: Path | None = None,
     started: dict[str, object] = {}
     logs: dict[str, Path] = {}
     result = GraphResult(bag=bag, returncodes={}, logs=logs)
+    host: dict[str, str] = {}       # node name -> the process that hosts it
     t0 = time.monotonic()
     try:
         if bag is not None:
@@ -118,26 +123,36 @@ def run_graph(scenario: Scenario, bag: Path | None, log_dir: Path | None = None,
                 "-p", "expected_nodes:=" + ",".join(f"/{n}" for n in scenario.nodes)]
             logs["recorder"] = log_dir / "recorder.log"
             started["recorder"] = procs.start_process(argv, env, logs["recorder"])
-        for name, spec in scenario.nodes.items():
-            argv = resolve(spec.package, spec.executable) + [
-                "--ros-args", "--params-file", str(params_file), "-r", f"__node:={name}"]
-            logs[name] = log_dir / f"{name}.log"
-            started[name] = procs.start_process(argv, env, logs[name])
+        if container:
+            argv = resolve("drive_rig", "container") + [
+                f"{name}={spec.package}/{spec.executable}" for name, spec in scenario.nodes.items()] + [
+                "--ros-args", "--params-file", str(params_file)]
+            log = log_dir / "container.log"
+            started["container"] = procs.start_process(argv, env, log)
+            for name in scenario.nodes:
+                logs[name], host[name] = log, "container"
+        else:
+            for name, spec in scenario.nodes.items():
+                argv = resolve(spec.package, spec.executable) + [
+                    "--ros-args", "--params-file", str(params_file), "-r", f"__node:={name}"]
+                logs[name] = log_dir / f"{name}.log"
+                started[name] = procs.start_process(argv, env, logs[name])
+                host[name] = name
         if on_started is not None:
             on_started(started)
-        plant = started["plant"]
+        plant = started[host["plant"]]
         deadline = time.monotonic() + timeout
         while plant.poll() is None:
             if time.monotonic() > deadline:
                 raise RigError(f"graph run of {scenario.name} did not finish within {timeout:.0f} s "
                                f"(logs in {log_dir})")
             for name, p in started.items():
-                if name != "plant" and p.poll() is not None and p.returncode == 2:
+                if p is not plant and name != "recorder" and p.poll() is not None and p.returncode == 2:
                     raise RigError(f"node {name} refused to start: "
                                    f"{procs.read_log_tail(logs[name], 600).strip()}")
             time.sleep(0.05)
         if plant.returncode not in (0, None):
-            raise RigError(f"plant exited with code {plant.returncode}: "
+            raise RigError(f"{'container' if container else 'plant'} exited with code {plant.returncode}: "
                            f"{procs.read_log_tail(logs['plant'], 800).strip()}")
     finally:
         # stop the nodes first, all at once (each reports its final counts; stopping them
@@ -152,6 +167,9 @@ def run_graph(scenario: Scenario, bag: Path | None, log_dir: Path | None = None,
             result.stopped_with["recorder"] = procs.stop_process(started["recorder"], timeout=15.0)
         for name, p in started.items():
             result.returncodes[name] = p.returncode
+        for name, h in host.items() if container else ():
+            result.returncodes[name] = started[h].returncode
+            result.stopped_with[name] = result.stopped_with.get(h, "")
         if lease:
             procs.release_domain_id(did)
         result.wall_time = time.monotonic() - t0

@@ -22,6 +22,17 @@ LINGER_S = 0.3  # let reliable writers deliver the last samples before the node 
 
 def run(make_node, args=None, executor: str = "events") -> int:
     """Create the node with ``make_node()`` and spin it until a signal or ``node.done``."""
+    return run_nodes([make_node], args=args, executor=executor)
+
+
+def run_nodes(makers, args=None, executor: str = "events") -> int:
+    """Create the nodes ``maker()`` for each of ``makers`` in this process and spin them in one
+    executor until a signal, every node ``done``, or a master node (the plant, which owns the
+    run's time) ``done``; then drain, shut each down cleanly and exit.
+
+    One maker is a node process; several are a *container* (drive_rig.container): the nodes
+    share one DDS participant, so Fast DDS hands samples between them in-process.
+    """
     stop = {"flag": False}
 
     def _handler(signum, frame):
@@ -34,11 +45,12 @@ def run(make_node, args=None, executor: str = "events") -> int:
         print(f"error: bad --ros-args: {text}", file=sys.stderr)
         return 2
     old = {s: signal.signal(s, _handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    node = None
+    nodes = []
     code = 0
     try:
         try:
-            node = make_node()
+            for make_node in makers:
+                nodes.append(make_node())
         except RigError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
@@ -48,36 +60,45 @@ def run(make_node, args=None, executor: str = "events") -> int:
         else:
             from rclpy.executors import SingleThreadedExecutor
             ex = SingleThreadedExecutor()
-        ex.add_node(node)
-        profile_dir = os.environ.get("RIG_PROFILE_DIR")   # developer aid: cProfile per node
+        for node in nodes:
+            ex.add_node(node)
+        profile_dir = os.environ.get("RIG_PROFILE_DIR")   # developer aid: cProfile per process
         prof = None
         if profile_dir:
             import cProfile
 
             prof = cProfile.Profile()
             prof.enable()
-        while not stop["flag"] and not getattr(node, "done", False) and rclpy.ok():
+        # the hot loop: one event per spin_once, so keep the checks around it cheap (the
+        # context is shut down only by this function, so rclpy.ok() need not be asked)
+        masters = [n for n in nodes if getattr(n, "master", False)]
+        while not stop["flag"]:
             ex.spin_once(timeout_sec=0.05)
+            if _finished(nodes, masters):
+                break
         if prof is not None:
             prof.disable()
-            prof.dump_stats(os.path.join(profile_dir, f"{node.get_name()}.prof"))
-        drain(node, ex)
-        if hasattr(node, "on_shutdown"):
-            node.on_shutdown()
-        if hasattr(node, "publish_diagnostics"):
-            node.publish_diagnostics(final=True)
-            from rclpy.duration import Duration
+            prof.dump_stats(os.path.join(profile_dir, f"{'+'.join(n.get_name() for n in nodes)}.prof"))
+        drain(nodes, ex)
+        from rclpy.duration import Duration
 
-            node.diag_pub.wait_for_all_acked(Duration(seconds=2.0))
+        for node in nodes:
+            if hasattr(node, "on_shutdown"):
+                node.on_shutdown()
+        for node in nodes:
+            if hasattr(node, "publish_diagnostics"):
+                node.publish_diagnostics(final=True)
+                node.diag_pub.wait_for_all_acked(Duration(seconds=2.0))
         end = time.monotonic() + LINGER_S
         while time.monotonic() < end and rclpy.ok():
             ex.spin_once(timeout_sec=0.02)
-        ex.remove_node(node)
+        for node in nodes:
+            ex.remove_node(node)
     except RigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         code = 2
     finally:
-        if node is not None:
+        for node in nodes:
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
@@ -86,28 +107,48 @@ def run(make_node, args=None, executor: str = "events") -> int:
     return code
 
 
-def drain(node, ex, idle_s: float = 0.5, limit_s: float = 20.0) -> None:
+def _finished(nodes, masters) -> bool:
+    """Every node is done, or one of the ``masters`` among them is (the run's clock has
+    stopped): the end of :func:`run_nodes`' loop."""
+    return any(n.done for n in masters) or all(getattr(n, "done", False) for n in nodes)
+
+
+def drain(nodes, ex, idle_s: float = 0.5, limit_s: float = 20.0) -> None:
     """Before going, process what has already arrived (a replay leaves a backlog).
 
-    Spins until nothing is waiting in the node's inbox and its period counter ``k`` has
-    not moved for ``idle_s`` (a starved process may pause longer than that with work
-    left, hence the inbox test), or ``limit_s`` at most.
+    Spins until nothing is waiting in any node's inbox and no node's period counter ``k``
+    has moved for ``idle_s`` (a starved process may pause longer than that with work left,
+    hence the inbox test), or ``limit_s`` at most.
     """
-    if not hasattr(node, "k"):
+    nodes = [n for n in (nodes if isinstance(nodes, (list, tuple)) else [nodes]) if hasattr(n, "k")]
+    if not nodes:
         return
     end = time.monotonic() + limit_s
-    last, since = node.k, time.monotonic()
+    last, since = [n.k for n in nodes], time.monotonic()
     while time.monotonic() < end and rclpy.ok():
         ex.spin_once(timeout_sec=0.02)
-        if node.k != last:
-            last, since = node.k, time.monotonic()
-        elif time.monotonic() - since > idle_s and not node.pending():
+        now_k = [n.k for n in nodes]
+        if now_k != last:
+            last, since = now_k, time.monotonic()
+        elif time.monotonic() - since > idle_s and not any(n.pending() for n in nodes):
             break
 
 
-def stage_main(stage_cls, node_cls=None, args=None) -> None:
-    """``main`` for a node hosting ``stage_cls`` (``node_cls`` defaults to StageNode)."""
+def node_shell(stage_cls):
+    """The node class that hosts ``stage_cls``: its ``NODE_SHELL`` ("module:Class"), else
+    :class:`drive_ros.node.StageNode`."""
+    import importlib
+
     from .node import StageNode
 
-    cls = node_cls or StageNode
+    path = getattr(stage_cls, "NODE_SHELL", None)
+    if not path:
+        return StageNode
+    mod, _, name = path.partition(":")
+    return getattr(importlib.import_module(mod), name)
+
+
+def stage_main(stage_cls, node_cls=None, args=None) -> None:
+    """``main`` for a node hosting ``stage_cls`` (``node_cls`` defaults to its node shell)."""
+    cls = node_cls or node_shell(stage_cls)
     sys.exit(run(lambda: cls(stage_cls), args=args))
