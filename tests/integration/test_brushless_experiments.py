@@ -63,13 +63,14 @@ def test_sensorless_estimators_lock_during_start_up_and_track_the_encoder(tmp_pa
     run_composed(sc, tmp_path / "sl")
     m = analyse(sc, tmp_path / "sl")["metrics"]["pmsm_sensorless"]
     a_e = 4 * 100.0 / 0.3                       # electrical acceleration of the ramp [rad/s^2]
-    lag = {"sensorless_voltage_model": a_e / 200.0 ** 2,          # a / omega_n^2 (type-2 loop)
-           "sensorless_current_model": a_e / (100.0 * 200.0)}     # a / (K_omega K_theta)
+    lag = a_e / 200.0 ** 2                      # voltage model: a / omega_n^2 (type-2 PLL)
     for key, r in m.items():
         assert abs(r["initial_error"]) == pytest.approx(1.5, abs=0.05)
         assert r["lock_speed"] < 15.0, (key, r)
-        assert r["ramp_mean_error"] == pytest.approx(-lag[key], rel=0.2), (key, r)
         assert r["steady_rms_error"] < 0.005 and abs(r["speed_mean_error"]) < 0.05, (key, r)
+    assert m["sensorless_voltage_model"]["ramp_mean_error"] == pytest.approx(-lag, rel=0.2)
+    # the current model's type-2 speed correction: no lag under a constant acceleration
+    assert abs(m["sensorless_current_model"]["ramp_mean_error"]) < 0.1 * lag
 
 
 @pytest.mark.integration
@@ -97,25 +98,50 @@ def test_brushless_nodes_in_the_graph_give_the_composed_samples(tmp_path):
     assert report.ok, str(report)
 
 
+def _closed(tmp_path, est, name=None, **kw):
+    sc = scenarios.make("pmsm_sensorless_speed_step", estimator=est, **kw)
+    run_composed(sc, tmp_path / (name or est))
+    return analyse(sc, tmp_path / (name or est))["metrics"]["pmsm_sensorless"][f"sensorless_{est}"]
+
+
 @pytest.mark.slow
-def test_speed_loop_closed_on_the_sensorless_estimate(tmp_path):
-    """Issue 4: the FOC on the estimate (angle_source), encoder for verification only. The
-    voltage model (type-2 angle loop) carries the ramp and the current-limited step 100 -> 150
-    rad/s; the current model (two first-order loops) carries the ramp but loses lock on the
-    step: its speed lags by a / K_omega under the step's acceleration, the angle error then
-    weakens the torque and the loop runs away (the speed estimate falls behind the rotor)."""
-    m = {}
-    for est in ("voltage_model", "current_model"):
-        sc = scenarios.make("pmsm_sensorless_speed_step", estimator=est)
-        run_composed(sc, tmp_path / est)
-        m[est] = analyse(sc, tmp_path / est)["metrics"]["pmsm_sensorless"][f"sensorless_{est}"]
-    for est, r in m.items():            # ramp and constant speed under load: both hold
+def test_speed_loop_closed_on_the_sensorless_estimate_holds_a_current_limited_step(tmp_path):
+    """Issue 4: the FOC on the estimate (angle_source), encoder for verification only; ramp to
+    100 rad/s, load, then the step 100 -> 250 rad/s that holds i_q* at the current limit. Both
+    estimators carry it: the voltage model (type-2 PLL, a / omega_n^2 ~ 1 rad at the limit's
+    acceleration) and the current model with its type-2 speed correction designed for that
+    acceleration (0.1 rad peak); the first-order tuning of (9.23) (K_omega = 100/s, K_theta =
+    200/s, the earlier default) loses lock on the same step: its speed lags by a / K_omega,
+    the controller keeps the current at the limit and the estimate falls into w_M ~ w cos D."""
+    m = {est: _closed(tmp_path, est) for est in ("voltage_model", "current_model")}
+    for est, r in m.items():            # ramp, load, current-limited step: both hold
         assert abs(r["loop_speed_mean_error"]) < 0.05 and r["steady_rms_error"] < 0.005, (est, r)
         assert r["ramp_max_error"] < 0.2, (est, r)
+        assert r["step_to"] == 250.0 and r["step_current_limited_s"] > 0.005, (est, r)
+        assert r["step_overshoot_pct"] < 20.0, (est, r)
+        assert abs(r["final_speed_error"]) < 0.25 and r["final_rms_angle_error"] < 0.005, (est, r)
     vm, cm = m["voltage_model"], m["current_model"]
-    assert abs(vm["final_speed_error"]) < 0.05 and vm["final_rms_angle_error"] < 0.005, vm
-    assert vm["step_overshoot_pct"] < 20.0 and vm["step_max_angle_error"] < 0.5, vm
-    assert cm["final_rms_angle_error"] > 0.5 and abs(cm["final_speed_error"]) > 50.0, cm
+    assert cm["step_max_angle_error"] < 0.1 < vm["step_max_angle_error"] < 1.0, (cm, vm)
+    old = _closed(tmp_path, "current_model", "old", cm_gains='{"K_theta": 200, "K_omega": 100, "K_omega_i": 0}')
+    assert old["final_rms_angle_error"] > 0.5 and abs(old["final_speed_error"]) > 20.0, old
+
+
+@pytest.mark.slow
+def test_closed_loop_parameter_robustness_of_the_two_models(tmp_path):
+    """Seed 001: "the second method has robust control characteristics against the motor
+    parameter variation". With the loop closed and L 25 % high the voltage model loses the
+    start-up (its estimate runs away at standstill, the rotor is driven backwards) while the
+    current model holds lock through the whole run; a K_E 10 % low keeps the
+    current model locked but its speed, from the EMF magnitude, is then K_E / K^_E off (the
+    voltage model's PLL uses only the EMF direction: unaffected)."""
+    vm = _closed(tmp_path, "voltage_model", "vm_L", L_factor=1.25)
+    cm = _closed(tmp_path, "current_model", "cm_L", L_factor=1.25)
+    assert abs(vm["loop_speed_mean_error"]) > 50.0, vm
+    assert abs(cm["loop_speed_mean_error"]) < 0.1 and cm["step_max_angle_error"] < 0.5, cm
+    assert abs(cm["final_speed_error"]) < 0.5 and cm["final_rms_angle_error"] < 0.05, cm
+    ke = _closed(tmp_path, "current_model", "cm_Ke", Ke_factor=0.9)
+    assert ke["step_max_angle_error"] < 0.5 and ke["final_rms_angle_error"] < 0.3, ke
+    assert ke["loop_speed_mean_error"] == pytest.approx(-0.1 * 100.0 / 1.0, rel=0.15), ke
 
 
 @pytest.mark.integration

@@ -12,8 +12,10 @@ from drive_core.errors import InputError, ParameterError
 from drive_core.machines import load_machine
 from drive_core.pmsm_params import grcar_pmac_extras
 from drive_core.transforms import clarke
-from drive_estimators.brushless_sensorless import (CurrentModelAngleEstimator, VoltageModelAngleEstimator,
-                                                   emf_estimate, wrap)
+from drive_core.machines import rated_current_amplitude
+from drive_estimators.brushless_sensorless import (CurrentModelAngleEstimator, CurrentModelGains,
+                                                   VoltageModelAngleEstimator, current_model_design, emf_estimate,
+                                                   wrap)
 from drive_plant.pmsm import PMSMMotor
 
 P = load_machine("grcar_pmac").parameters
@@ -21,15 +23,18 @@ DT = 1e-4
 KT = 1.5 * P.p * P.psi_pm
 
 
-def _run(estimators, T, omega_m=0.0, i_q=8.0, theta_m0=0.0, ramp=None, noise=0.01, seed=0):
+def _run(estimators, T, omega_m=0.0, i_q=8.0, theta_m0=0.0, ramp=None, noise=0.01, seed=0, step=None,
+         i_max=40.0):
     """Run the core; every period feed the estimators the stationary-frame current samples and
     the held voltage. ``ramp = (t1, speed)``: speed control 0 -> speed over [0, t1] with the
-    machine's own inertia; else torque control at constant speed (large inertia).
+    machine's own inertia; ``step = speed``: speed control from ``omega_m`` stepped to
+    ``speed`` at t = 0 (machine inertia, speed PI limited to ``i_max``); else torque control
+    at constant speed (large inertia).
     Returns arrays t, true theta_e, true omega_m, and [period, estimator, (theta, omega)]."""
-    params = P if ramp else P.replace(J=1e3)
+    params = P if ramp or step is not None else P.replace(J=1e3)
     m = PMSMMotor(params, grcar_pmac_extras(), omega_m=omega_m, theta_m=theta_m0,
-                  i_q=0.0 if ramp else i_q)
-    foc = PMSMFOCController(P, PMSMFOCConfig.for_machine(P, V_dc=300.0, i_max=40.0))
+                  i_q=0.0 if ramp or step is not None else i_q)
+    foc = PMSMFOCController(P, PMSMFOCConfig.for_machine(P, V_dc=300.0, i_max=i_max))
     rng = np.random.default_rng(seed)
 
     def sample():
@@ -39,8 +44,8 @@ def _run(estimators, T, omega_m=0.0, i_q=8.0, theta_m0=0.0, ramp=None, noise=0.0
     t, th, w, est = [], [], [], []
     for k in range(int(round(T / DT))):
         i0 = clarke(*cur)
-        if ramp:
-            w_ref = ramp[1] * min(1.0, k * DT / ramp[0])
+        if ramp or step is not None:
+            w_ref = step if step is not None else ramp[1] * min(1.0, k * DT / ramp[0])
             c = foc.compute_output(w_ref, *cur, m.theta_m, m.omega_m, DT)
         else:
             c = foc.compute_output(0.0, *cur, m.theta_m, m.omega_m, DT, torque_ref=KT * i_q)
@@ -154,3 +159,87 @@ def test_sensorless_stage_uses_no_shaft_and_refuses_bad_parameters():
     bad = {"x": math.nan, "y": 0.0, "z": 0.0}
     assert st.step(1, 100_000, {"phase_currents": bad, "phase_voltages": bad}) == {}
     assert "non-finite" in st.faults[-1]
+
+
+# -- the current model's type-2 speed correction (docs/pmsm.md, sensorless speed control) ---------
+
+I_MAX = 2.0 * rated_current_amplitude(load_machine("grcar_pmac"))      # the FOC's default limit
+
+
+def test_current_model_design_peaks_where_its_equations_say():
+    """current_model_design: double speed pole and angle pole at w_n; under a constant
+    acceleration the linearised angle error is a t^2 exp(-w_n t) / 2 (peak 2 e^-2 a / w_n^2 at
+    t = 2/w_n), the speed error a t exp(-w_n t) (peak a / (e w_n)); both vanish after."""
+    a, d_max = 4.0 * 10_000.0, 0.1
+    g = current_model_design(a, d_max)
+    w_n = g.K_theta
+    assert (g.K_omega, g.K_omega_i) == pytest.approx((2.0 * w_n, w_n * w_n), rel=1e-12)
+    t = np.linspace(0.0, 20.0 / w_n, 4001)
+    e_w, d = g.linearised_response(t, a)
+    assert np.max(d) == pytest.approx(d_max, rel=1e-3)
+    assert t[np.argmax(d)] == pytest.approx(2.0 / w_n, rel=0.01)
+    assert np.max(e_w) == pytest.approx(a / (math.e * w_n), rel=1e-3) and np.max(e_w) < g.K_theta
+    assert abs(d[-1]) < 1e-3 * d_max and abs(e_w[-1]) < 1e-3 * np.max(e_w)
+    # the first-order loop of (9.23) (K_omega_i = 0) keeps a / K_omega and a / (K_omega K_theta)
+    e1, d1 = CurrentModelGains(200.0, 100.0).linearised_response(np.linspace(0.0, 0.2, 2001), a)
+    assert (e1[-1], d1[-1]) == pytest.approx((a / 100.0, a / (100.0 * 200.0)), rel=1e-3)
+    with pytest.raises(ParameterError, match="a_max"):
+        current_model_design(0.0)
+    with pytest.raises(ParameterError, match="angle_error"):
+        current_model_design(a, 0.6)
+
+
+def test_current_limited_step_type2_current_model_holds_the_first_order_one_loses_lock():
+    """Speed step 100 -> 250 rad/s on the encoder FOC at its current limit (2 x rated): the
+    electrical acceleration p k_t i_max / J = 4.7e4 rad/s^2 for about 14 ms. The estimators
+    start locked at 100 rad/s. The designed current model (0.1 rad at that acceleration held)
+    follows its linearised loop driven by the recorded acceleration and ends on the speed; the first-order
+    tuning of (9.23) (K_omega = 100/s, K_theta = 200/s) is left 2 rad behind (a / (K_omega
+    K_theta)) and falls into the false equilibrium w_M ~ w cos D."""
+    a_m = KT * I_MAX / P.J
+    g = current_model_design(P.p * a_m, 0.1)
+    kw = dict(theta0=0.0, omega0=P.p * 100.0)
+    ests = [CurrentModelAngleEstimator.with_gains(P, DT, g, **kw), CurrentModelAngleEstimator(P, DT, **kw)]
+    t, th, w, est = _run(ests, 0.12, omega_m=100.0, step=250.0, i_max=I_MAX)
+    acc = np.diff(w, prepend=100.0) / DT
+    limited = acc > 0.9 * a_m                       # the periods at the current limit
+    assert 0.005 < np.sum(limited) * DT < 0.02
+    typ2, first = _angle_error(th, est, 0), _angle_error(th, est, 1)
+    # the linearised loop driven by the recorded acceleration predicts the angle error
+    t0 = t - t[0]
+    _, d_lin = g.linearised_response(t0, P.p * acc)
+    peak = np.max(np.abs(d_lin))
+    assert 0.05 < peak < 0.1
+    # err = theta_c - theta = -D; the discrete, nonlinear estimator stays a little inside the
+    # linearised loop's excursion (0.080 against 0.099 rad)
+    assert np.max(np.abs(typ2 + d_lin)) < 0.3 * peak
+    assert 0.7 * peak < np.max(np.abs(typ2)) <= peak
+    tail = t > 0.08
+    assert np.max(np.abs(typ2[tail])) < 0.02
+    assert np.mean(est[tail, 0, 1]) / P.p == pytest.approx(np.mean(w[tail]), rel=0.005)
+    assert np.max(np.abs(first)) > 1.0
+    assert abs(np.mean(est[tail, 1, 1]) / P.p - np.mean(w[tail])) > 50.0      # the speed is lost
+
+
+def test_current_model_gains_are_checked():
+    with pytest.raises(ParameterError, match="K_omega_i"):
+        CurrentModelAngleEstimator(P, DT, K_omega_i=-1.0)
+    with pytest.raises(ParameterError, match="unstable"):
+        CurrentModelAngleEstimator(P, DT, K_omega=100.0, K_omega_i=4.0e8)
+    with pytest.raises(ParameterError, match="CurrentModelGains"):
+        CurrentModelAngleEstimator.with_gains(P, DT, {"K_theta": 1.0})
+
+
+def test_sensorless_stage_designs_the_current_model_and_takes_given_gains():
+    from drive_estimators.brushless_sensorless_stage import BrushlessSensorlessStage
+
+    st = BrushlessSensorlessStage({})
+    g = current_model_design(P.p * KT * I_MAX / P.J, 0.1)
+    assert st.cm_gains == g and st.cm.K_omega_i == g.K_omega_i
+    assert st.describe()["current_model_gains"]["K_theta"] == g.K_theta
+    old = BrushlessSensorlessStage({"cm_gains": '{"K_theta": 200, "K_omega": 100, "K_omega_i": 0}'})
+    assert (old.cm.K_theta, old.cm.K_omega, old.cm.K_omega_i) == (200.0, 100.0, 0.0)
+    with pytest.raises(ParameterError, match="cm_gains: unknown gain"):
+        BrushlessSensorlessStage({"cm_gains": '{"K_w": 1}'})
+    with pytest.raises(ParameterError, match="cm_design_acceleration"):
+        BrushlessSensorlessStage({"cm_design_acceleration": -1.0})

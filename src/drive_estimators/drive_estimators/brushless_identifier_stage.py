@@ -37,21 +37,17 @@ from __future__ import annotations
 import math
 
 from drive_core.errors import InputError, ParameterError
-from drive_core.machines import load_machine_with_overrides
-from drive_core.pmsm_params import grcar_pmac_extras
-from drive_core.stage import InputSpec, ParamSpec, Stage
+from drive_core.stage import InputSpec, ParamSpec
 
 from .brushless_identifiers import MRASIdentifier, STRIdentifier
-from .pmsm_flux_estimator_stage import abc_to_dq
+from .pmsm_estimator_stage import MACHINE_PARAMS, PMSMEstimatorStage, abc_to_dq
 
 
-class BrushlessIdentifierStage(Stage):
+class BrushlessIdentifierStage(PMSMEstimatorStage):
     """STR and MRAS identifiers of the PMSM's armature inductance and EMF constant."""
 
     name = "brushless_identifier"
-    PARAMS = (
-        ParamSpec("machine", "grcar_pmac", "nominal machine model (name or YAML path)"),
-        ParamSpec("machine_overrides", "", "JSON/YAML sections overlaid on the nominal model"),
+    PARAMS = MACHINE_PARAMS + (
         ParamSpec("L0_factor", 1.0, "initial L^ / the machine file's Lq [-]"),
         ParamSpec("Ke0_factor", 1.0, "initial K^_e / the machine file's psi_pm [-]"),
         ParamSpec("str_memory", 0.1, "STR: time constant of the least-squares forgetting [s]"),
@@ -70,9 +66,6 @@ class BrushlessIdentifierStage(Stage):
     def __init__(self, config=None):
         super().__init__(config)
         c = self.config
-        self.spec = load_machine_with_overrides(c["machine"], c["machine_overrides"])
-        if self.spec.machine != "pmsm":
-            raise ParameterError(f"{self.name}.machine: needs a pmsm machine, got {self.spec.machine!r}")
         P = self.spec.parameters
         for key in ("L0_factor", "Ke0_factor", "design_speed", "design_current"):
             if not (math.isfinite(c[key]) and c[key] > 0):
@@ -84,11 +77,7 @@ class BrushlessIdentifierStage(Stage):
         if c["voltage"] not in ("applied", "commanded"):
             raise ParameterError(f"{self.name}.voltage: 'applied' or 'commanded', got {c['voltage']!r}")
         self.commanded = c["voltage"] == "commanded"
-        self.p = P.p
-        th = grcar_pmac_extras().thermal
-        self._R_law = (P.R, th.alpha_cu, th.T_ref)
-        self._held = None            # (i_dq, theta_e, omega_m) of t_{k-1}
-        self.faults: list[str] = []
+        # held: (i_dq, theta_e, omega_m) of t_{k-1}
 
     def active_inputs(self):
         drop = set()
@@ -108,34 +97,23 @@ class BrushlessIdentifierStage(Stage):
             volt = inputs.get("voltage_command")
             if volt is None and self._held is None:
                 volt = {"x": 0.0, "y": 0.0, "z": 0.0}     # k = 0: no period ended yet
-        held, self._held = self._held, None
+        held = self.take_held()
         try:
-            if shaft is None or cur is None or volt is None:
-                raise InputError("phase currents, voltages and shaft are needed (one is lost)")
-            vals = (cur["x"], cur["y"], cur["z"], volt["x"], volt["y"], volt["z"],
-                    shaft["position"], shaft["velocity"])
-            if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in vals):
-                raise InputError(f"non-finite input (ia, ib, ic, va, vb, vc, theta_m, omega_m) = {vals!r}")
+            self.check_samples(cur, volt, shaft, voltage="voltage command" if self.commanded else "phase voltages")
             th = self.p * shaft["position"]
             i_dq = abc_to_dq(cur["x"], cur["y"], cur["z"], th)
             if self.config["resistance_from_temperature"]:
-                temp = inputs.get("temperature_stator")
-                T_s = None if temp is None else temp["temperature"]
-                if not (isinstance(T_s, (int, float)) and math.isfinite(T_s)):
-                    raise InputError(f"stator temperature missing or non-finite: {T_s!r}")
-                R0, a_cu, T_ref = self._R_law
-                R = R0 * (1.0 + a_cu * (T_s - T_ref))
+                R = self.winding_resistance(inputs)
                 self.str.set_resistance(R)
                 self.mras.set_resistance(R)
             if held is not None:
                 h_i, h_th, h_w = held
-                u_dq = abc_to_dq(volt["x"], volt["y"], volt["z"], 0.5 * (h_th + th))
+                u_dq = self.mid_period_voltage(volt, h_th, th)
                 w_e = self.p * 0.5 * (h_w + shaft["velocity"])
                 self.str.step(h_i, i_dq, u_dq, w_e)
                 self.mras.step(h_i, i_dq, u_dq, w_e)
         except InputError as exc:
-            self.faults.append(f"t = {t_ns * 1e-9:.6f} s: {exc}")
-            return {}
+            return self.fault(t_ns, exc)
         self._held = (i_dq, th, shaft["velocity"])
         return self._outputs()
 

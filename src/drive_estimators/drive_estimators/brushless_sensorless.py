@@ -35,13 +35,26 @@ The controller works in a fictitious frame (gamma, delta) at the estimated elect
   each component correspond to position and speed errors". (9.22)-(9.23)
   (:class:`CurrentModelAngleEstimator`)::
 
-      w_M(n)     = w_M(n-1) - K_w T L/(K_E T) Delta i_delta           (speed: rate K_w [1/s])
+      e_w        = -L/(K_E T) Delta i_delta  ~ w cos D - w_M          (speed error)
+      x(n)       = x(n-1) + T K_wi e_w                                 (speed: PI on e_w)
+      w_M(n)     = w_M(n-1) + T (K_w e_w + x(n))
       theta_c(n) = theta_c(n-1) + T (w_M + K_theta eps_theta),
       eps_theta  = L/(K_E T) Delta i_gamma sgn(w_M) / max(|w_M|, w_min) ~ sin D
 
   The speed comes from the EMF magnitude (delta error), the angle from its direction
-  (gamma error): two first-order loops, speed lag ``a / K_w`` under an acceleration ``a``,
-  angle error ``a / (K_w K_theta)``.
+  (gamma error). The seed's text keeps only the structure of (9.23); with ``K_wi = 0`` it is
+  a first-order speed loop (``w_M`` integrates ``e_w`` at rate ``K_w``): speed lag ``a / K_w``
+  and angle error ``a / (K_w K_theta)`` under a constant electrical acceleration ``a`` -- the
+  loop that lost lock on a speed step with the FOC closed on it (docs/pmsm.md: the lag lowers
+  the fed-back speed, the controller keeps accelerating, and through ``cos D`` in the delta
+  error the angle error lowers the model speed further, into a false equilibrium
+  ``w_M ~ w cos D``, ``K_theta (w / w_M) sin D ~ w - w_M`` at ``D ~ 1.3 rad``). With the
+  integral ``K_wi > 0`` the speed correction is type 2 (:func:`current_model_design`): the
+  linearised loop (``D`` small, ``|w| > w_min``) is::
+
+      w_M / w = (K_w s + K_wi) / (s^2 + K_w s + K_wi),   D = (w - w_M) / (s + K_theta)
+
+  which follows a constant acceleration without a speed or angle error in steady state.
 
 Both need the EMF, so neither sees the angle at standstill (the seed's minimum speed is
 60 r/min of 1200). The EMF alone cannot tell ``(theta, w)`` from ``(theta + pi, -w)``; the
@@ -55,11 +68,13 @@ and the period's mean voltage. All angles and speeds are electrical.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 from drive_core.errors import InputError, ParameterError
 from drive_core.machines import PMSMParams
 
-__all__ = ["emf_estimate", "VoltageModelAngleEstimator", "CurrentModelAngleEstimator", "wrap"]
+__all__ = ["emf_estimate", "VoltageModelAngleEstimator", "CurrentModelAngleEstimator", "CurrentModelGains",
+           "current_model_design", "wrap"]
 
 
 def wrap(x: float) -> float:
@@ -197,6 +212,76 @@ class VoltageModelAngleEstimator(_AngleEstimator):
         return self.theta, self.omega
 
 
+@dataclass(frozen=True)
+class CurrentModelGains:
+    """Gains of the current model's corrections (9.22)-(9.23) (module docstring).
+
+    Attributes
+    ----------
+    K_theta : float
+        Angle correction rate of (9.22) [1/s].
+    K_omega : float
+        Proportional speed correction rate of (9.23) [1/s].
+    K_omega_i : float
+        Integral speed correction of (9.23) [1/s^2] (0: the first-order speed loop).
+    """
+
+    K_theta: float
+    K_omega: float
+    K_omega_i: float = 0.0
+
+    def linearised_response(self, t, a):
+        """Speed error ``w - w_M`` [rad/s] and angle error ``D`` [rad] of the linearised loop
+        (module docstring) at the times ``t`` [s] (from 0, uniform) for the electrical
+        acceleration ``a`` [rad/s^2] of the rotor, from steady state at ``t = 0``: a number (a
+        constant acceleration from ``t = 0``) or its samples at ``t``. The transfer functions
+        from the acceleration are ``s / (s^2 + K_w s + K_wi)`` and
+        ``s / ((s^2 + K_w s + K_wi)(s + K_theta))``."""
+        import numpy as np
+        from scipy import signal
+
+        t = np.asarray(t, dtype=float)
+        u = np.broadcast_to(np.asarray(a, dtype=float), t.shape)
+        den = [1.0, self.K_omega, self.K_omega_i]
+        _, e_w, _ = signal.lsim(([1.0, 0.0], den), u, t)
+        _, d, _ = signal.lsim(([1.0, 0.0], np.polymul(den, [1.0, self.K_theta])), u, t)
+        return e_w, d
+
+
+#: peak of ``t^2 exp(-t) / 2``, the angle error of the designed loop per ``a / omega_n^2``
+_PEAK_SHAPE = 2.0 * math.exp(-2.0)
+
+
+def current_model_design(a_max: float, angle_error: float = 0.1) -> CurrentModelGains:
+    """Type-2 tuning of the current model's corrections (9.22)-(9.23) for an acceleration.
+
+    On the linearised loop (module docstring) with a double speed pole and the angle pole at
+    the same place, ``K_w = 2 w_n``, ``K_wi = w_n^2``, ``K_theta = w_n``, a constant electrical
+    acceleration ``a`` setting in from steady state gives the speed error
+    ``a t exp(-w_n t)`` (peak ``a / (e w_n)`` at ``t = 1/w_n``) and the angle error
+    ``D(t) = a t^2 exp(-w_n t) / 2`` (peak ``2 e^-2 a / w_n^2 = 0.271 a / w_n^2`` at
+    ``t = 2/w_n``), both back to zero in steady state. So
+    ``w_n = sqrt(2 e^-2 a_max / angle_error)``; the speed error's peak stays below ``K_theta``
+    (the angle correction cannot pull out: ``|sin D| <= 1``) for any ``a_max < e w_n^2``.
+
+    Parameters
+    ----------
+    a_max : float
+        Largest electrical acceleration to follow [rad/s^2] (the current limit's:
+        ``p (k_t i_max - T_L) / J``).
+    angle_error : float
+        Peak angle error allowed under ``a_max`` [rad] (electrical).
+    """
+    for name, v in (("a_max", a_max), ("angle_error", angle_error)):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+            raise ParameterError(f"current-model design: {name} must be a finite number > 0, got {v!r}")
+    if angle_error >= 0.5:
+        raise ParameterError(f"current-model design: angle_error must be < 0.5 rad (the loop is linearised "
+                             f"in D), got {angle_error!r}")
+    w_n = math.sqrt(_PEAK_SHAPE * a_max / angle_error)
+    return CurrentModelGains(K_theta=w_n, K_omega=2.0 * w_n, K_omega_i=w_n * w_n)
+
+
 class CurrentModelAngleEstimator(_AngleEstimator):
     """Current-model angle and speed estimator, seed 001 eqs. (9.19)-(9.23) (module docstring).
 
@@ -209,7 +294,10 @@ class CurrentModelAngleEstimator(_AngleEstimator):
     K_theta : float
         Angle correction rate of (9.22) [1/s].
     K_omega : float
-        Speed correction rate of (9.23) [1/s].
+        Proportional speed correction rate of (9.23) [1/s].
+    K_omega_i : float
+        Integral speed correction of (9.23) [1/s^2]; 0 is the first-order speed loop
+        (:func:`current_model_design` gives a type-2 tuning).
     omega_min, theta0, L, R, Ke, direction, omega0 :
         As :class:`VoltageModelAngleEstimator`.
     """
@@ -219,14 +307,29 @@ class CurrentModelAngleEstimator(_AngleEstimator):
     def __init__(self, params: PMSMParams, dt: float, K_theta: float = 200.0, K_omega: float = 100.0,
                  omega_min: float = 20.0, theta0: float = 0.0, L: float | None = None,
                  R: float | None = None, Ke: float | None = None, direction: int = 1,
-                 omega0: float = 0.0):
+                 omega0: float = 0.0, K_omega_i: float = 0.0):
         super().__init__(params, dt, omega_min, theta0, L, R, Ke, direction, omega0)
         for name, v in (("K_theta", K_theta), ("K_omega", K_omega)):
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
                 raise ParameterError(f"{self.where}: {name} must be a finite number > 0, got {v!r}")
+        if isinstance(K_omega_i, bool) or not isinstance(K_omega_i, (int, float)) \
+                or not (math.isfinite(K_omega_i) and K_omega_i >= 0):
+            raise ParameterError(f"{self.where}: K_omega_i must be a finite number >= 0, got {K_omega_i!r}")
         if K_omega * dt >= 1.0:
             raise ParameterError(f"{self.where}: K_omega dt must be < 1 (got {K_omega * dt!r})")
-        self.K_theta, self.K_omega = float(K_theta), float(K_omega)
+        # the discrete speed loop z^2 - (2 - K_omega dt - K_omega_i dt^2) z + 1 - K_omega dt (Jury)
+        if K_omega_i * dt * dt >= 4.0 - 2.0 * K_omega * dt:
+            raise ParameterError(f"{self.where}: K_omega_i dt^2 must be < 4 - 2 K_omega dt (the discrete speed "
+                                 f"loop is unstable otherwise; got K_omega_i = {K_omega_i!r}, K_omega = {K_omega!r})")
+        self.K_theta, self.K_omega, self.K_omega_i = float(K_theta), float(K_omega), float(K_omega_i)
+        self.omega_integral = 0.0       # x of (9.23): the integral speed correction [rad/s^2]
+
+    @classmethod
+    def with_gains(cls, params: PMSMParams, dt: float, gains: CurrentModelGains, **kw) -> "CurrentModelAngleEstimator":
+        """The estimator with ``gains`` (e.g. :func:`current_model_design`); ``kw`` as the constructor."""
+        if not isinstance(gains, CurrentModelGains):
+            raise ParameterError(f"current-model estimator: expected CurrentModelGains, got {type(gains).__name__}")
+        return cls(params, dt, K_theta=gains.K_theta, K_omega=gains.K_omega, K_omega_i=gains.K_omega_i, **kw)
 
     def step(self, i_prev, i_now, v_mean) -> tuple[float, float]:
         """Advance over one period; returns ``(theta_c, omega_M)`` (electrical) at its end.
@@ -248,8 +351,13 @@ class CurrentModelAngleEstimator(_AngleEstimator):
         di_d = -s * da + c * db                                  # (K_E T/L)(w_M - w cos D)
         self.error = (di_g, di_d)
         k = L / (self.Ke * dt)
-        # (9.23): model speed from the delta error; (9.22): angle from the gamma error
-        self.omega -= self.K_omega * dt * k * di_d
+        # (9.23): model speed from the delta error (PI); (9.22): angle from the gamma error
+        e_w = -k * di_d                                          # ~ w cos(D) - w_M
+        if self.K_omega_i:
+            self.omega_integral += self.K_omega_i * dt * e_w
+            self.omega += dt * (self.K_omega * e_w + self.omega_integral)
+        else:
+            self.omega -= self.K_omega * dt * k * di_d           # first order (the same arithmetic as before)
         eps = k * di_g * self._norm(self.omega)
         self.theta += dt * (self.omega + self.K_theta * eps)
         return self.theta, self.omega

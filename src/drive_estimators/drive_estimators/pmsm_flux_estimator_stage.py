@@ -46,27 +46,19 @@ import json
 import math
 
 from drive_core.errors import InputError, ParameterError
-from drive_core.machines import load_machine_with_overrides
-from drive_core.pmsm_params import grcar_pmac_extras
-from drive_core.transforms import clarke, park
-from drive_core.stage import InputSpec, ParamSpec, Stage
+from drive_core.stage import InputSpec, ParamSpec
 
+from .pmsm_estimator_stage import MACHINE_PARAMS, PMSMEstimatorStage, abc_to_dq
 from .pmsm_flux_estimator import FluxAndResistanceEstimator, FourierFluxEstimator, ResistanceEstimator
 
+__all__ = ["PMSMFluxEstimatorStage", "abc_to_dq"]
 
 
-def abc_to_dq(a: float, b: float, c: float, theta_e: float) -> tuple[float, float]:
-    """Amplitude-invariant Clarke + Park (zero sequence discarded): ``(d, q)`` at ``theta_e``."""
-    return park(*clarke(a, b, c), theta_e)
-
-
-class PMSMFluxEstimatorStage(Stage):
+class PMSMFluxEstimatorStage(PMSMEstimatorStage):
     """Fourier-coefficient flux estimator (+ optional resistance estimator) of the PMSM."""
 
     name = "pmsm_flux_estimator"
-    PARAMS = (
-        ParamSpec("machine", "grcar_pmac", "nominal machine model (name or YAML path)"),
-        ParamSpec("machine_overrides", "", "JSON/YAML sections overlaid on the nominal model"),
+    PARAMS = MACHINE_PARAMS + (
         ParamSpec("design_speed", 50.0, "mechanical speed [rad/s] the adaptation gain is designed for"),
         ParamSpec("tau", 0.1, "time constant of the 12th-harmonic coefficients at design_speed [s]"),
         ParamSpec("k", 1000.0, "current-model correction gain k_d = k_q [1/s]"),
@@ -86,9 +78,6 @@ class PMSMFluxEstimatorStage(Stage):
     def __init__(self, config=None):
         super().__init__(config)
         c = self.config
-        self.spec = load_machine_with_overrides(c["machine"], c["machine_overrides"])
-        if self.spec.machine != "pmsm":
-            raise ParameterError(f"{self.name}.machine: needs a pmsm machine, got {self.spec.machine!r}")
         P = self.spec.parameters
         p0 = None
         if c["p0"].strip():
@@ -106,18 +95,13 @@ class PMSMFluxEstimatorStage(Stage):
         self.resistance = ResistanceEstimator(P, k_R=c["k_R"]) if c["estimate_resistance"] else None
         self.core = (FluxAndResistanceEstimator(self.flux, self.resistance)
                      if self.resistance is not None else self.flux)
-        self.p = P.p
         if c["resistance_from_temperature"] and c["estimate_resistance"]:
             raise ParameterError(f"{self.name}: resistance_from_temperature and estimate_resistance "
                                  f"exclude each other")
-        th = grcar_pmac_extras().thermal
-        self._R_law = (P.R, th.alpha_cu, th.T_ref)
         if not c["speed_filter"] >= 0.0:
             raise ParameterError(f"{self.name}.speed_filter: must be >= 0 s, got {c['speed_filter']!r}")
         self._alpha = 1.0 - math.exp(-self.dt / c["speed_filter"]) if c["speed_filter"] > 0 else 1.0
-        self._w_f = None             # filtered omega_m [rad/s]
-        self._held = None            # (i_d, i_q, omega_e, theta_e) of t_{k-1}
-        self.faults: list[str] = []
+        self._w_f = None             # filtered omega_m [rad/s]; held: (i_d, i_q, omega_e, theta_e) of t_{k-1}
 
     def active_inputs(self):
         if self.config["resistance_from_temperature"]:
@@ -136,33 +120,21 @@ class PMSMFluxEstimatorStage(Stage):
 
     def step(self, k, t_ns, inputs):
         cur, volt, shaft = inputs.get("phase_currents"), inputs.get("phase_voltages"), inputs.get("shaft")
-        held, self._held = self._held, None
+        held = self.take_held()
         try:
-            if shaft is None or cur is None or volt is None:
-                raise InputError("phase currents, phase voltages and shaft are needed (one is lost)")
-            vals = (cur["x"], cur["y"], cur["z"], volt["x"], volt["y"], volt["z"],
-                    shaft["position"], shaft["velocity"])
-            if not all(isinstance(v, (int, float)) and math.isfinite(v) for v in vals):
-                raise InputError(f"non-finite input (ia, ib, ic, va, vb, vc, theta_m, omega_m) = {vals!r}")
+            self.check_samples(cur, volt, shaft)
             th = self.p * shaft["position"]
             w_f = shaft["velocity"] if self._w_f is None else \
                 self._w_f + self._alpha * (shaft["velocity"] - self._w_f)
             we = self.p * w_f
             i_d, i_q = abc_to_dq(cur["x"], cur["y"], cur["z"], th)
             if self.config["resistance_from_temperature"]:
-                temp = inputs.get("temperature_stator")
-                T_s = None if temp is None else temp["temperature"]
-                if not (isinstance(T_s, (int, float)) and math.isfinite(T_s)):
-                    raise InputError(f"stator temperature missing or non-finite: {T_s!r}")
-                R0, a_cu, T_ref = self._R_law
-                self.flux.set_resistance(R0 * (1.0 + a_cu * (T_s - T_ref)))
+                self.flux.set_resistance(self.winding_resistance(inputs))
             if held is not None:
                 hd, hq, hwe, hth = held
-                u_dq = abc_to_dq(volt["x"], volt["y"], volt["z"], 0.5 * (hth + th))
-                self.core.step(self.dt, u_dq, (hd, hq), hwe, hth)
+                self.core.step(self.dt, self.mid_period_voltage(volt, hth, th), (hd, hq), hwe, hth)
         except InputError as exc:
-            self.faults.append(f"t = {t_ns * 1e-9:.6f} s: {exc}")
-            return {}   # nothing published for this period (rather than a NaN)
+            return self.fault(t_ns, exc)   # nothing published for this period (rather than a NaN)
         self._held = (i_d, i_q, we, th)
         self._w_f = w_f
         return self._outputs(i_d, i_q, th)

@@ -20,7 +20,8 @@ Analyses (registered into :data:`drive_rig.analysis._ANALYSES`):
 Experiment 5 (``python -m drive_rig.brushless_analysis grid OUT_DIR [--png P] [--duration D]``)
 runs ``pmsm_identification`` composed over a grid of speed and load (:func:`identification_grid`)
 and draws the error maps (:func:`plot_identification_grid`, the seed's Figs. 9-3 and 9-5);
-``python -m drive_rig.brushless_analysis sensorless BAG OUT.png`` draws a sensorless run.
+``python -m drive_rig.brushless_analysis sensorless BAG OUT.png`` draws a sensorless run,
+``... sensorless-step OUT.png LABEL=BAG ...`` the speed steps of closed-loop runs side by side.
 """
 
 from __future__ import annotations
@@ -47,6 +48,22 @@ def _wrap(x):
     return (np.asarray(x) + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def _save(fig, out_png) -> Path:
+    """Write ``fig`` to ``out_png`` (its folder made) and return the path."""
+    out = Path(out_png)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out)
+    return out
+
+
+def _angle_error(e, sh, p: int):
+    """The estimate's electrical angle error ``wrap(theta_c - p theta_m)`` [rad] against the
+    encoder, and the measured speed [rad/s], at the estimate's times (``e``, ``sh``: the
+    estimator's and the shaft's recorded topics)."""
+    th = np.interp(e.t, sh.t, sh.position)
+    return _wrap(e.x - p * th), np.interp(e.t, sh.t, sh.velocity)
+
+
 def _settle_time(t, rel_err, tol=0.02):
     """First time after which ``|rel_err| <= tol`` for good (nan if never)."""
     bad = np.nonzero(np.abs(rel_err) > tol)[0]
@@ -55,16 +72,27 @@ def _settle_time(t, rel_err, tol=0.02):
     return float(t[bad[-1] + 1]) if bad[-1] + 1 < len(t) else math.nan
 
 
+def _missing(rec, keys, what: str, out) -> bool:
+    """Whether a topic of ``keys`` is not in the recording (then said in ``out``, not ok)."""
+    missing = [k for k in keys if not rec.has(k)]
+    if missing:
+        out["lines"].append(f"{what}: {', '.join(missing)} not in the recording")
+        out["ok"] = False
+    return bool(missing)
+
+
+def _plant_machine(scenario):
+    """The plant's machine parameters (the truth the estimates are judged against)."""
+    plant = scenario.nodes["plant"].config
+    return load_machine_with_overrides(plant["machine"], plant.get("machine_overrides", "")).parameters
+
+
 def _pmsm_identification(scenario, rec, t, w, cfg, out):
     from drive_core.pmsm_params import grcar_pmac_extras
 
-    missing = [k for k, _ in IDENTIFIERS if not rec.has(k)]
-    if missing:
-        out["lines"].append(f"identification: {', '.join(missing)} not in the recording")
-        out["ok"] = False
+    if _missing(rec, [k for k, _ in IDENTIFIERS], "identification", out):
         return
-    plant = scenario.nodes["plant"].config
-    P = load_machine_with_overrides(plant["machine"], plant.get("machine_overrides", "")).parameters
+    P = _plant_machine(scenario)
     th = grcar_pmac_extras().thermal
     window = float(cfg.get("window", 0.2))
     T_r = rec.topic("temperature_rotor")
@@ -100,13 +128,9 @@ def _pmsm_identification(scenario, rec, t, w, cfg, out):
 
 def _pmsm_sensorless(scenario, rec, t, w, cfg, out):
     estimators = [(k, lb) for k, lb in ESTIMATORS if k in cfg.get("estimators", dict(ESTIMATORS))]
-    missing = [k for k, _ in estimators if not rec.has(k)]
-    if missing:
-        out["lines"].append(f"sensorless: {', '.join(missing)} not in the recording")
-        out["ok"] = False
+    if _missing(rec, [k for k, _ in estimators], "sensorless", out):
         return
-    plant = scenario.nodes["plant"].config
-    p = load_machine_with_overrides(plant["machine"], plant.get("machine_overrides", "")).parameters.p
+    p = _plant_machine(scenario).p
     sh = rec.topic("shaft")
     t_end_ramp = float(cfg["t_ramp_end"])
     t_step = float(cfg.get("t_step", math.inf))     # closed loop: a speed step at t_step
@@ -114,9 +138,7 @@ def _pmsm_sensorless(scenario, rec, t, w, cfg, out):
     d = {}
     for key, label in estimators:
         e = rec.topic(key)
-        th_meas = np.interp(e.t, sh.t, sh.position)
-        w_meas = np.interp(e.t, sh.t, sh.velocity)
-        err = _wrap(e.x - p * th_meas)
+        err, w_meas = _angle_error(e, sh, p)
         bad = np.nonzero((np.abs(err) > 0.3) & (e.t < t_step))[0]
         r = {"lock_speed": float(abs(w_meas[bad[-1]])) if len(bad) else 0.0,
              "t_lock": float(e.t[bad[-1]]) if len(bad) else 0.0,
@@ -152,7 +174,8 @@ def _pmsm_sensorless(scenario, rec, t, w, cfg, out):
             r.update(_closed_loop(rec, e, err, w_meas, t_end_ramp, t_step))
             out["lines"].append(
                 f"  loop closed on it: speed error {r['loop_speed_mean_error']:+.3f} rad/s mean before the step; "
-                f"step {r['step_from']:g} -> {r['step_to']:g} rad/s: overshoot {r['step_overshoot_pct']:.1f} %, "
+                f"step {r['step_from']:g} -> {r['step_to']:g} rad/s ({r['step_current_limited_s'] * 1e3:.1f} ms at "
+                f"the current limit): overshoot {r['step_overshoot_pct']:.1f} %, "
                 f"max angle error {r['step_max_angle_error'] * 1e3:.1f} mrad, final speed error "
                 f"{r['final_speed_error']:+.3f} rad/s, final angle error "
                 f"{r['final_rms_angle_error'] * 1e3:.2f} mrad rms")
@@ -162,8 +185,16 @@ def _pmsm_sensorless(scenario, rec, t, w, cfg, out):
 def _closed_loop(rec, e, err, w_meas, t_end_ramp, t_step, window=0.1) -> dict:
     """Speed-loop metrics of a run closed on the estimate ``e`` (seed 001 §9.3.1): measured
     speed [rad/s] against the reference before the step at ``t_step`` [s] and over the last
-    ``window`` s; overshoot [%] and the largest angle-estimate error ``err`` [rad] after it."""
+    ``window`` s; overshoot [%] and the largest angle-estimate error ``err`` [rad] after it;
+    how long after it the controller's ``i_q*`` sat at the current limit in force (the
+    protection's, recorded in ``protection_limits``) [s]."""
     ref = rec.topic("speed_reference")
+    t_limited = math.nan
+    if rec.has("current_reference") and rec.has("protection_limits"):
+        cr, lim = rec.topic("current_reference"), rec.topic("protection_limits")
+        i_lim = np.interp(cr.t, lim.t, lim.x)
+        at = (cr.t > t_step) & (np.abs(cr.y) >= 0.999 * i_lim)
+        t_limited = float(np.sum(at) * (cr.t[1] - cr.t[0])) if len(cr.t) > 1 else 0.0
     w_ref = np.interp(e.t, ref.t, ref.velocity)
     before = (e.t > t_end_ramp + 0.1) & (e.t < t_step)
     after = e.t > t_step
@@ -172,7 +203,7 @@ def _closed_loop(rec, e, err, w_meas, t_end_ramp, t_step, window=0.1) -> dict:
     w1 = float(w_ref[-1])
     over = (float(np.max(w_meas[after])) - w1) / (w1 - w0) * 100.0 if np.any(after) and w1 != w0 else math.nan
     return {"loop_speed_mean_error": float(np.mean(w_meas[before] - w_ref[before])) if np.any(before) else math.nan,
-            "step_from": w0, "step_to": w1, "step_overshoot_pct": over,
+            "step_from": w0, "step_to": w1, "step_overshoot_pct": over, "step_current_limited_s": t_limited,
             "step_max_angle_error": float(np.max(np.abs(err[after]))) if np.any(after) else math.nan,
             "final_speed_error": float(np.mean(w_meas[last] - w_ref[last])),
             "final_rms_angle_error": float(np.sqrt(np.mean(err[last] ** 2)))}
@@ -263,10 +294,7 @@ def plot_identification_grid(rows: list[dict], out_png, example: dict | None = N
             ax.set_ylabel("error [%]")
             ax.set_xlabel("t [s]")
             ax.legend(fontsize=7)
-    out = Path(out_png)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out)
-    return out
+    return _save(fig, out_png)
 
 
 def plot_sensorless(bag, out_png) -> Path:
@@ -283,9 +311,7 @@ def plot_sensorless(bag, out_png) -> Path:
     ax1.plot(sh.t, sh.velocity, "k", linewidth=0.8, label="encoder")
     for key, label in ESTIMATORS:
         e = rec.topic(key)
-        th = np.interp(e.t, sh.t, sh.position)
-        w = np.interp(e.t, sh.t, sh.velocity)
-        err = _wrap(e.x - p * th)
+        err, w = _angle_error(e, sh, p)
         ax1.plot(e.t, e.y, linewidth=0.6, label=label)
         ax2.plot(e.t, err, linewidth=0.6, label=label)
         ax3.plot(w, err, ".", markersize=0.8, label=label)
@@ -300,10 +326,55 @@ def plot_sensorless(bag, out_png) -> Path:
     ax3.set_ylim(-0.3, 0.3)
     for ax in (ax2, ax3):
         ax.axhline(0.0, color="k", linewidth=0.5)
-    out = Path(out_png)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out)
-    return out
+    return _save(fig, out_png)
+
+
+def plot_sensorless_step(runs, out_png, before: float = 0.02, after: float = 0.1) -> Path:
+    """The speed step of ``pmsm_sensorless_speed_step`` runs side by side (``runs``: a list of
+    ``(label, bag)``): measured and reference speed, the angle error of the estimate the loop
+    is closed on (``wrap(theta_c - p theta_m)``) and ``i_q*`` with the current limit, from
+    ``before`` s ahead of the step to ``after`` s past it."""
+    from .bagio import read_bag
+    from .plots import _figure
+
+    fig = _figure(3, width=10.0, height_per=2.3)
+    ax1, ax2, ax3 = fig.subplots(3, 1, sharex=True)
+    for j, (label, bag) in enumerate(runs):
+        rec = read_bag(bag)
+        desc = rec.description
+        p = int(desc["machine"]["parameters"]["p"])
+        prm = desc["parameters"]
+        t_step = float(prm["t_step"])
+        key = f"sensorless_{prm['estimator']}"
+        sh, e, cr = rec.topic("shaft"), rec.topic(key), rec.topic("current_reference")
+        err, _ = _angle_error(e, sh, p)
+        s_sh = (sh.t > t_step - before) & (sh.t < t_step + after)
+        s_e = (e.t > t_step - before) & (e.t < t_step + after)
+        s_c = (cr.t > t_step - before) & (cr.t < t_step + after)
+        line, = ax1.plot(sh.t[s_sh] - t_step, sh.velocity[s_sh], linewidth=0.9, label=f"{label}: encoder")
+        ax1.plot(e.t[s_e] - t_step, e.y[s_e], "--", color=line.get_color(), linewidth=0.7,
+                 label=f"{label}: estimate")
+        ax2.plot(e.t[s_e] - t_step, err[s_e], color=line.get_color(), linewidth=0.8, label=label)
+        ax3.plot(cr.t[s_c] - t_step, cr.y[s_c], color=line.get_color(), linewidth=0.8, label=label)
+        if j == 0:
+            ref = rec.topic("speed_reference")
+            s_r = (ref.t > t_step - before) & (ref.t < t_step + after)
+            ax1.plot(ref.t[s_r] - t_step, ref.velocity[s_r], "k:", linewidth=0.8, label="reference")
+            if rec.has("protection_limits"):
+                lim = rec.topic("protection_limits")
+                s_l = (lim.t > t_step - before) & (lim.t < t_step + after)
+                ax3.plot(lim.t[s_l] - t_step, lim.x[s_l], "k:", linewidth=0.8, label="current limit")
+    ax1.set_ylabel("speed [rad/s]")
+    ax1.legend(fontsize=6, ncol=2)
+    ax1.set_title("speed step with the FOC closed on the sensorless estimate (seed 001 §9.3.1)", fontsize=9)
+    ax2.set_ylabel("angle error [rad el.]")
+    ax2.set_ylim(-1.6, 1.6)
+    ax2.axhline(0.0, color="k", linewidth=0.5)
+    ax2.legend(fontsize=6)
+    ax3.set_ylabel("i_q* [A]")
+    ax3.set_xlabel("time after the step [s]")
+    ax3.legend(fontsize=6)
+    return _save(fig, out_png)
 
 
 def main(argv=None) -> int:
@@ -319,7 +390,17 @@ def main(argv=None) -> int:
     s = sub.add_parser("sensorless", help="figure of a pmsm_sensorless_estimation recording")
     s.add_argument("bag")
     s.add_argument("png")
+    st = sub.add_parser("sensorless-step", help="the speed steps of pmsm_sensorless_speed_step recordings")
+    st.add_argument("png")
+    st.add_argument("runs", nargs="+", metavar="LABEL=BAG")
     a = ap.parse_args(argv)
+    if a.cmd == "sensorless-step":
+        runs = [r.split("=", 1) for r in a.runs]
+        bad = [r[0] for r in runs if len(r) != 2]
+        if bad:
+            ap.error(f"sensorless-step: runs are LABEL=BAG, got {', '.join(bad)}")
+        print(plot_sensorless_step(runs, a.png))
+        return 0
     if a.cmd == "grid":
         rows = identification_grid(a.out_dir, duration=a.duration, dead_time=a.dead_time, voltage=a.voltage)
         print(grid_table(rows))

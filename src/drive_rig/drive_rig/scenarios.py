@@ -1016,7 +1016,8 @@ def pmsm_identification(speed: float = 100.0, load: float = 7.46, duration: floa
 @scenario
 def pmsm_sensorless_estimation(speed: float = 100.0, t_ramp: float = 0.4, load: float = 1.9,
                                theta0: float = -1.5, L_factor: float = 1.0,
-                               R_factor: float = 1.0, Ke_factor: float = 1.0, duration: float = 0.8,
+                               R_factor: float = 1.0, Ke_factor: float = 1.0, cm_gains: str = "",
+                               duration: float = 0.8,
                                harmonics: bool = True, cogging: bool = True, encoder_cpr: int = 1048576,
                                dt: float = 1e-4, seed: int = 0, machine: str = "grcar_pmac") -> Scenario:
     """PMSM sensorless angle estimation (seed 001 §9.3.1, Figs. 9-12/9-13): voltage-model (9.16)-(9.18) and current-model (9.19)-(9.23) estimators open loop beside the encoder.
@@ -1027,14 +1028,15 @@ def pmsm_sensorless_estimation(speed: float = 100.0, t_ramp: float = 0.4, load: 
     stands at 0 (the plant starts at the encoder's zero: the angle is unknown to the
     estimators). The recording compares both estimates with the encoder
     (angle error against speed, start-up, steady state). ``L_factor``, ``R_factor``,
-    ``Ke_factor`` detune the estimators' models.
+    ``Ke_factor`` detune the estimators' models; ``cm_gains`` (JSON ``K_theta``, ``K_omega``,
+    ``K_omega_i``) replaces the current model's type-2 design (the node's ``cm_gains``).
     """
     base = pmsm_speed_step(speed=speed, t_step=0.0, load=load, harmonics=harmonics, cogging=cogging,
                            duration=duration, dt=dt, seed=seed, machine=machine)
     nodes = _pmsm_with_estimator(
         base, "brushless_sensorless",
         {"dt": dt, "machine": machine, "theta0": theta0, "L_factor": L_factor, "R_factor": R_factor,
-         "Ke_factor": Ke_factor},
+         "Ke_factor": Ke_factor, "cm_gains": cm_gains},
         omega0=0.0, speed_profile={"kind": "ramp", "t0": 0.05, "t1": 0.05 + t_ramp, "v0": 0.0, "v1": speed},
         encoder_cpr=encoder_cpr)
     return Scenario(name="pmsm_sensorless_estimation",
@@ -1045,9 +1047,10 @@ def pmsm_sensorless_estimation(speed: float = 100.0, t_ramp: float = 0.4, load: 
 
 
 @scenario
-def pmsm_sensorless_speed_step(speed: float = 100.0, t_ramp: float = 0.3, speed_step: float = 150.0,
+def pmsm_sensorless_speed_step(speed: float = 100.0, t_ramp: float = 0.3, speed_step: float = 250.0,
                                t_step: float = 0.6, load: float = 1.9, t_load: float = 0.25,
-                               estimator: str = "current_model",
+                               estimator: str = "current_model", L_factor: float = 1.0, R_factor: float = 1.0,
+                               Ke_factor: float = 1.0, cm_gains: str = "",
                                theta0: float = 0.0, duration: float = 0.9, harmonics: bool = True,
                                cogging: bool = True, encoder_cpr: int = 1048576, dt: float = 1e-4,
                                seed: int = 0, machine: str = "grcar_pmac") -> Scenario:
@@ -1061,10 +1064,15 @@ def pmsm_sensorless_speed_step(speed: float = 100.0, t_ramp: float = 0.3, speed_
     ``t_load``, once the EMF is large enough to be seen (at standstill both estimators are
     blind: a load applied from rest drives the rotor backwards against the assumed direction
     and the estimate never locks). The estimators start at ``theta0`` [rad] (the controller's
-    angle at k = 0) with the rotor at rest at 0.
+    angle at k = 0) with the rotor at rest at 0. The default step 100 -> 250 rad/s holds the
+    speed loop at the FOC's current limit (2 x rated) for about 9 ms. ``L_factor``,
+    ``R_factor``, ``Ke_factor`` and ``cm_gains`` as pmsm_sensorless_estimation (robustness to
+    the model's parameters with the loop closed; the current model's tuning).
     """
     args = _args()
-    base = pmsm_sensorless_estimation(speed=speed, t_ramp=t_ramp, load=load, theta0=theta0, duration=duration,
+    base = pmsm_sensorless_estimation(speed=speed, t_ramp=t_ramp, load=load, theta0=theta0,
+                                      L_factor=L_factor, R_factor=R_factor, Ke_factor=Ke_factor,
+                                      cm_gains=cm_gains, duration=duration,
                                       harmonics=harmonics, cogging=cogging, encoder_cpr=encoder_cpr, dt=dt,
                                       seed=seed, machine=machine)
     nodes = dict(base.nodes)
