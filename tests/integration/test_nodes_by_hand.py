@@ -165,6 +165,37 @@ def test_parameter_file_run(tmp_path):
     assert shaft.velocity[-1] == pytest.approx(150.0, rel=0.1)
 
 
+def test_container_run_with_the_parameter_file(tmp_path):
+    """The page's container command: the recorder, then the five nodes in one process; the
+    container exits by itself when the plant has finished (``exit_on_finish``)."""
+    (yaml_text,) = _blocks(_section("A parameter file"), "yaml")
+    (tmp_path / "rig.yaml").write_text(yaml_text)
+    record, container = _commands(_section("All nodes in one container process"))
+    assert _role(record) == "recorder" and container[2:4] == ["drive_rig", "container"], container
+    did = procs.free_domain_id()
+    env = procs.clean_env(did)
+    try:
+        rec_p = procs.start_process(record, env, tmp_path / "logs" / "recorder.log", cwd=tmp_path)
+        box = procs.start_process(container, env, tmp_path / "logs" / "container.log", cwd=tmp_path)
+        deadline = time.monotonic() + PLANT_TIMEOUT_S
+        while box.poll() is None:
+            if time.monotonic() > deadline:
+                pytest.fail(f"the container did not finish:\n{procs.read_log_tail(box, 1500)}")
+            time.sleep(0.05)
+        stopped = procs.stop_process(rec_p, timeout=15.0)
+    finally:
+        for p in (rec_p, box):
+            if p.poll() is None:
+                procs.stop_process(p, timeout=2.0)
+        procs.release_domain_id(did)
+    logs = {"dc_plant": box.log_path.read_text(errors="replace"),
+            "recorder": rec_p.log_path.read_text(errors="replace")}
+    assert box.returncode == 0, logs["dc_plant"][-1500:]
+    run = {"procs": {"dc_plant": box}, "stopped": {"recorder": stopped}, "logs": logs}
+    rec = _check_complete(run, tmp_path / "bags" / "by_hand_container", n=501, dt_ns=200_000)
+    assert rec.topic("speed_reference").velocity[-1] == pytest.approx(150.0)
+
+
 # -- the parameter tables -----------------------------------------------------------------
 
 def _fmt(v) -> str:
