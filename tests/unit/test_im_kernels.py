@@ -61,7 +61,7 @@ def test_decimated_sink_keeps_every_nth_period_and_all_events():
 
 
 def test_im_steady_state_record_every():
-    assert scenarios.make("im_steady_state").record_every == 50            # 4000 s: every 10 ms
+    assert scenarios.make("im_steady_state").record_every == 500           # 4000 s: every 100 ms
     assert scenarios.make("im_steady_state", duration=40.0).record_every == 1
     assert scenarios.make("im_steady_state", record_every=7).record_every == 7
     assert scenarios.make("im_steady_state", record_every=7).describe()["record_every"] == 7

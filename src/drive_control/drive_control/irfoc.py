@@ -47,6 +47,12 @@ to the inverter's hexagon (overmodulation, :func:`limit_voltage_hexagon`) or to 
 range :math:`V_{dc}/\\sqrt3`. The measured speed is an input for
 logging only: it never enters the control law.
 
+Compiled: the arithmetic of a period (:meth:`IRFOCController.compute_output`,
+:meth:`~IRFOCController.update`, the simulated motor, the PIs) is
+:func:`drive_control.irfoc_kernels.irfoc_output` / :func:`~drive_control.irfoc_kernels.irfoc_update`
+on the flat state :data:`~drive_control.irfoc_kernels.CTRL_STATE`; these classes validate,
+hold the state and call them, as the fused composed run (:mod:`drive_rig.fused_im`) does.
+
 Conventions (``docs/architecture.md``): explicit state, two-phase
 ``compute_output``/``update`` with the realised (applied) voltage, time as an argument,
 :class:`~drive_core.errors.InputError` naming any non-finite input, plain floats.
@@ -63,8 +69,8 @@ from drive_core.transforms import clarke, inverse_clarke, inverse_park, park  # 
 from drive_core.errors import InputError, ParameterError
 from drive_core.machines import InductionMachineParams
 
+from . import irfoc_kernels as irk
 from .irfoc_kernels import limit_voltage_hexagon as _limit_voltage_hexagon
-from .irfoc_kernels import sim_motor_substep
 from .pi import PI
 
 __all__ = ["SimulatedMotor", "SimulatedMotorState", "IRFOCConfig", "IRFOCController",
@@ -110,17 +116,7 @@ def limit_voltage(u_d: float, u_q: float, u_max: float) -> tuple[float, float, b
     The d component (flux) is kept up to ``u_max``; the q component gets what remains,
     ``|u_q| <= sqrt(u_max^2 - u_d^2)``. Returns ``(u_d, u_q, limited)`` [V].
     """
-    limited = False
-    if u_d > u_max:
-        u_d, limited = u_max, True
-    elif u_d < -u_max:
-        u_d, limited = -u_max, True
-    uq_max = math.sqrt(max(u_max * u_max - u_d * u_d, 0.0))
-    if u_q > uq_max:
-        u_q, limited = uq_max, True
-    elif u_q < -uq_max:
-        u_q, limited = -uq_max, True
-    return u_d, u_q, limited
+    return irk._limit_circle(float(u_d), float(u_q), float(u_max))
 
 
 def line_voltages(x_alpha: float, x_beta: float) -> tuple[float, float, float]:
@@ -301,16 +297,18 @@ class SimulatedMotor:
             if not Lr > self.Lm:
                 raise ParameterError(f"SimulatedMotor.Lr: must be > Lm = {self.Lm} H, got {Lr!r}")
             self.Lr = Lr
+        if not hasattr(self, "_sp"):
+            #: parameter vector of the compiled substep (drive_control.irfoc_kernels.SIM_FIELDS)
+            self._sp = np.array([self.P, 0.0, self.imr_min, 0.0, 0.0, 0.0, self.B, self.T_c, self.T_s,
+                                 self.omega_stribeck, 0.0, self.J, self.Lls, self.Lm], dtype=float)
+        irk.sim_motor_parameters(self.Rs, self.Rr, self.Lr, self._sp)
+        sp = self._sp
         self.Ls = self.Lls + self.Lm
         self.sigma = 1.0 - self.Lm * self.Lm / (self.Ls * self.Lr)
-        self.sigma_Ls = self.sigma * self.Ls
-        self.Lm2_Lr = self.Lm * self.Lm / self.Lr          # (1 - sigma) Ls
-        self.Tr = self.Lr / self.Rr
-        self.Kt = 1.5 * self.P * self.Lm2_Lr               # T_e = Kt |imr| i_q  (1e)
-        #: parameter vector of the compiled substep (drive_control.irfoc_kernels.SIM_FIELDS)
-        self._sp = np.array([self.P, self.Tr, self.imr_min, self.Rs, self.sigma_Ls, self.Lm2_Lr,
-                             self.B, self.T_c, self.T_s, self.omega_stribeck, self.Kt, self.J],
-                            dtype=float)
+        self.sigma_Ls = float(sp[4])
+        self.Lm2_Lr = float(sp[5])                           # (1 - sigma) Ls
+        self.Tr = float(sp[1])
+        self.Kt = float(sp[10])                              # T_e = Kt |imr| i_q  (1e)
 
     # -- model --------------------------------------------------------------------------
     def omega_mr(self, i_q: float | None = None, imr: float | None = None,
@@ -354,16 +352,44 @@ class SimulatedMotor:
             ``T_L_est`` [N m], used in (1e) over the coming period.
         """
         i_q_meas = _finite("SimulatedMotor.i_q_meas", i_q_meas)
-        self._e_iq = i_q_meas - self.state.i_q
-        if self.load_wz:
-            if dt is None or not dt > 0.0:
-                raise InputError(f"SimulatedMotor.compute_output: the lead filter needs dt > 0, got {dt!r}")
-            b0, b1, a1 = self._lead_coefficients(dt)
-            self._z = b0 * self._e_iq + b1 * self._y_prev - a1 * self._z_prev
-        else:
-            self._z = self._e_iq
-        self.T_L_est = self.load_pi.compute_output(self._z)
+        if self.load_wz and (dt is None or not dt > 0.0):
+            raise InputError(f"SimulatedMotor.compute_output: the lead filter needs dt > 0, got {dt!r}")
+        cp = self.kernel_parameters(dt)
+        xc = self.kernel_state()
+        ok = irk.load_adaptation(xc, cp, i_q_meas)
+        self.set_kernel_state(xc)
+        if not ok:
+            raise InputError(f"{self.load_pi.name}: non-finite error {self._z!r}")
         return self.T_L_est
+
+    # -- compiled state -----------------------------------------------------------------
+    def kernel_parameters(self, dt: float | None = None) -> np.ndarray:
+        """The load-adaptation and substep fields of
+        :data:`drive_control.irfoc_kernels.CTRL_FIELDS` (the rest 0; the lead's Tustin
+        coefficients at ``dt``)."""
+        cp = np.zeros(len(irk.CTRL_FIELDS))
+        pi = self.load_pi
+        cp[20:27] = (pi.Kp, pi.Ki, pi.T_t, 1.0 if pi.anti_windup else 0.0, pi.u_max,
+                     1.0 if self.load_wz else 0.0, float(self.n_sub))
+        if self.load_wz:
+            cp[27:30] = self._lead_coefficients(dt)
+        return cp
+
+    def kernel_state(self) -> np.ndarray:
+        """:data:`drive_control.irfoc_kernels.CTRL_STATE` (the controller's PIs 0)."""
+        s = self.state
+        return np.array([0.0, 0.0, 0.0, 0.0, self.load_pi.integral, s.i_d, s.i_q, s.imr,
+                         s.theta_mr, s.omega_m, 1.0 if s.stuck else 0.0, self._y_prev,
+                         self._z_prev, self._z, self._e_iq, self.T_L_est, self.T_e])
+
+    def set_kernel_state(self, xc: np.ndarray) -> None:
+        """Take the simulated motor's part of :data:`~drive_control.irfoc_kernels.CTRL_STATE` back."""
+        v = xc.tolist()
+        self.load_pi.integral = v[4]
+        s = self.state
+        s.i_d, s.i_q, s.imr, s.theta_mr, s.omega_m = v[5:10]
+        s.stuck = v[10] != 0.0
+        self._y_prev, self._z_prev, self._z, self._e_iq, self.T_L_est, self.T_e = v[11:17]
 
     def update(self, dt: float, u_d: float, u_q: float) -> None:
         """Integrate eq. (1) over one period with ``u_d, u_q`` [V] and ``T_L_est`` held.
@@ -384,18 +410,10 @@ class SimulatedMotor:
             raise InputError(f"SimulatedMotor.dt: must be finite and > 0 s, got {dt!r}")
         u_d = _finite("SimulatedMotor.u_d", u_d)
         u_q = _finite("SimulatedMotor.u_q", u_q)
-        self.load_pi.update(dt, self._z, self.T_L_est)
-        self._y_prev, self._z_prev = self._e_iq, self._z
-        h = dt / self.n_sub
-        for _ in range(self.n_sub):
-            self._substep(h, u_d, u_q, self.T_L_est)
-        self.T_e = self.torque()
-
-    def _substep(self, h: float, u_d: float, u_q: float, T_L: float) -> None:
-        """One RK4 substep (compiled: :func:`drive_control.irfoc_kernels.sim_motor_substep`)."""
-        s = self.state
-        (s.i_d, s.i_q, s.imr, s.theta_mr, s.omega_m, s.stuck) = sim_motor_substep(
-            s.i_d, s.i_q, s.imr, s.theta_mr, s.omega_m, bool(s.stuck), h, u_d, u_q, T_L, self._sp)
+        xc = self.kernel_state()
+        irk.sim_motor_update(xc, self.kernel_parameters(dt if self.load_wz else None), self._sp,
+                             float(dt), u_d, u_q)
+        self.set_kernel_state(xc)
 
     def reset(self, state: SimulatedMotorState | None = None, T_L_est: float = 0.0) -> None:
         """Restart from ``state`` (default: at rest, unmagnetised) with ``T_L_est`` [N m]."""
@@ -745,59 +763,51 @@ class IRFOCController:
         w_meas = math.nan if omega_meas is None else _finite("IRFOCController.omega_meas", omega_meas)
         d_id = _finite("IRFOCController.i_d_excitation", i_d_excitation)
 
+        i_vec = None if i_s_limit is None else _finite("IRFOCController.i_s_limit", i_s_limit)
+        w_fb = None if omega_fb is None else _finite("IRFOCController.omega_fb", omega_fb)
         m = self.motor
-        s = m.state
-        theta = s.theta_mr
-        i_al, i_be = clarke(i_a, i_b, i_c)
-        i_d_m, i_q_m = park(i_al, i_be, theta)
-
-        T_L = m.compute_output(i_q_m, dt)                               # load-torque adaptation
-        w_est = s.omega_m
-        imr_ref = flux_reference(w_est, c.imr_rated, c.omega_base)     # field weakening
-        e_flux = imr_ref - s.imr
-        i_d_pi = self.flux_pi.compute_output(e_flux)                    # flux PI -> i_d*
-        i_d_ref = i_d_pi + d_id
-        # the protection limits the stator current vector (seed 000: "iq limited to its rated
-        # value" with the flux current kept): i_q gets what the vector limit leaves after i_d*
-        i_vec = c.i_max if i_s_limit is None else min(c.i_max, max(_finite("IRFOCController.i_s_limit",
-                                                                          i_s_limit), 0.0))
-        iq_cap = min(i_q_lim, math.sqrt(max(i_vec ** 2 - i_d_ref ** 2, 0.0)))
-        e_speed = omega_ref - (w_est if omega_fb is None else _finite("IRFOCController.omega_fb", omega_fb))
-        # optional load feed-forward: the torque the estimated load needs, from (1e)
-        i_q_ff = T_L / (m.Kt * max(s.imr, c.imr_rated * 0.2)) if c.load_feedforward else 0.0
-        i_q_ff = min(max(i_q_ff, -iq_cap), iq_cap)
-        i_q_ref = i_q_ff + self.speed_pi.compute_output(e_speed, -iq_cap - i_q_ff, iq_cap - i_q_ff)
-
-        # target voltages from (1a)-(1b) in steady state (RFOC decoupling / feed-forward)
-        w_mr = m.omega_mr()
-        dimr = (i_d_ref - s.imr) / m.Tr                                 # (1c)
-        u_d_ff = m.Rs * i_d_ref - w_mr * m.sigma_Ls * i_q_ref + m.Lm2_Lr * dimr
-        u_q_ff = m.Rs * i_q_ref + w_mr * m.sigma_Ls * i_d_ref + m.Lm2_Lr * w_mr * s.imr
-        e_d = i_d_ref - i_d_m
-        e_q = i_q_ref - i_q_m
-        u_d = u_d_ff + self.id_pi.compute_output(e_d)
-        u_q = u_q_ff + self.iq_pi.compute_output(e_q)
-        theta_out = theta + 0.5 * w_mr * dt if c.angle_compensation else theta
-        if c.overmodulation:
-            u_d, u_q, limited = limit_voltage_hexagon(u_d, u_q, theta_out, V_dc)
-        else:
-            u_d, u_q, limited = limit_voltage(u_d, u_q, V_dc / _SQRT3)
-
-        u_al, u_be = inverse_park(u_d, u_q, theta_out)
-        v_a, v_b, v_c = inverse_clarke(u_al, u_be)
-        self._pending = dict(e_flux=e_flux, i_d_pi=i_d_pi, e_speed=e_speed, i_q_ref=i_q_ref,
-                             i_q_ff=i_q_ff,
-                             e_d=e_d, e_q=e_q, u_d_ff=u_d_ff, u_q_ff=u_q_ff, theta_out=theta_out,
-                             u_d=u_d, u_q=u_q, dt=dt)
-        out = IRFOCOutput(
-            t=t, u_alpha=u_al, u_beta=u_be, v_a=v_a, v_b=v_b, v_c=v_c, u_d=u_d, u_q=u_q,
-            voltage_limited=limited, i_d_ref=i_d_ref, i_q_ref=i_q_ref, imr_ref=imr_ref,
-            imr=s.imr, omega_ref=omega_ref, omega_est=w_est, T_L_est=T_L, T_e_est=m.torque(),
-            theta_mr=theta, omega_mr=w_mr, i_d_meas=i_d_m, i_q_meas=i_q_m, i_d_sim=s.i_d,
-            i_q_sim=s.i_q, i_q_limit=iq_cap, omega_meas=w_meas)
+        cp = self.kernel_parameters(dt)
+        xc = self.kernel_state()
+        o = np.empty(irk.N_CTRL_OUT)
+        fault = irk.irfoc_output(xc, cp, m._sp, omega_ref, i_a, i_b, i_c, dt, i_q_lim, V_dc,
+                                 0.0 if i_vec is None else i_vec, i_vec is not None,
+                                 0.0 if w_fb is None else w_fb, w_fb is not None, d_id, o)
+        self.set_kernel_state(xc)
+        if fault:
+            raise InputError(f"{irk.FAULT_NAMES[fault]}: non-finite output (inputs t = {t!r} s, "
+                             f"omega_ref = {omega_ref!r}, i_abc = ({i_a!r}, {i_b!r}, {i_c!r}))")
+        self._pending = o
+        self._pending_dt = dt
+        v = o.tolist()
+        out = IRFOCOutput(t, *v[0:7], v[7] != 0.0, *v[8:12], omega_ref, *v[12:22], w_meas)
         self.last_output = out
         self.t_last = t
         return out
+
+    # -- compiled state -----------------------------------------------------------------
+    def kernel_parameters(self, dt: float) -> np.ndarray:
+        """:data:`drive_control.irfoc_kernels.CTRL_FIELDS` for the period ``dt`` [s]."""
+        c = self.config
+        cp = self.motor.kernel_parameters(dt)
+        f, w, i = self.flux_pi, self.speed_pi, self.id_pi
+        cp[0:20] = (c.imr_rated, c.omega_base, c.i_max, c.i_q_max, float(c.load_feedforward),
+                    float(c.angle_compensation), float(c.overmodulation),
+                    f.Kp, f.Ki, f.T_t, float(f.anti_windup), f.u_max,
+                    w.Kp, w.Ki, w.T_t, float(w.anti_windup), i.Kp, i.Ki, i.T_t, float(i.anti_windup))
+        return cp
+
+    def kernel_state(self) -> np.ndarray:
+        """:data:`drive_control.irfoc_kernels.CTRL_STATE` (PIs and simulated motor)."""
+        xc = self.motor.kernel_state()
+        xc[0:4] = (self.flux_pi.integral, self.speed_pi.integral, self.id_pi.integral,
+                   self.iq_pi.integral)
+        return xc
+
+    def set_kernel_state(self, xc: np.ndarray) -> None:
+        """Take :data:`~drive_control.irfoc_kernels.CTRL_STATE` back."""
+        (self.flux_pi.integral, self.speed_pi.integral, self.id_pi.integral,
+         self.iq_pi.integral) = xc[0:4].tolist()
+        self.motor.set_kernel_state(xc)
 
     def update(self, dt: float, u_alpha: float | None = None, u_beta: float | None = None) -> None:
         """Advance the PIs and the simulated motor over the period with the realised voltage.
@@ -814,19 +824,19 @@ class IRFOCController:
         if p is None:
             raise InputError("IRFOCController.update: call compute_output first")
         dt = _finite("IRFOCController.dt", dt)
+        if not dt > 0.0:
+            raise InputError(f"IRFOCController.dt: must be finite and > 0 s, got {dt!r}")
         if u_alpha is None and u_beta is None:
-            u_d, u_q = p["u_d"], p["u_q"]
+            u_d, u_q = float(p[5]), float(p[6])
         elif u_alpha is None or u_beta is None:
             raise InputError("IRFOCController.update: give both u_alpha and u_beta or neither")
         else:
             u_al = _finite("IRFOCController.u_alpha", u_alpha)
             u_be = _finite("IRFOCController.u_beta", u_beta)
-            u_d, u_q = park(u_al, u_be, p["theta_out"])
-        self.flux_pi.update(dt, p["e_flux"], p["i_d_pi"])
-        self.speed_pi.update(dt, p["e_speed"], p["i_q_ref"] - p["i_q_ff"])
-        self.id_pi.update(dt, p["e_d"], u_d - p["u_d_ff"])
-        self.iq_pi.update(dt, p["e_q"], u_q - p["u_q_ff"])
-        self.motor.update(dt, u_d, u_q)
+            u_d, u_q = park(u_al, u_be, float(p[30]))
+        xc = self.kernel_state()
+        irk.irfoc_update(xc, self.kernel_parameters(self._pending_dt), self.motor._sp, p, dt, u_d, u_q)
+        self.set_kernel_state(xc)
         self._pending = None
 
     def step(self, t: float, omega_ref: float, i_a: float, i_b: float, i_c: float, dt: float,

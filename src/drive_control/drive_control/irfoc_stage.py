@@ -275,6 +275,40 @@ class IRFOCStage(Stage):
                 "rfoc_currents": {"x": i_q_meas, "y": i_q_sim, "z": i_d_meas},
                 "im_parameter_estimate": {"x": e.T_stator, "y": e.T_rotor, "z": e.Rr}}
 
+    # -- the fused composed run (drive_rig.fused_im) ----------------------------------
+    FUSED_ROLE = "im_controller"
+
+    def fused_unsupported(self) -> str | None:
+        """Why the fused IM loop cannot run this controller now (None: it can)."""
+        if self.use_mras:
+            return "speed_source mras (the im_observer's estimate)"
+        if self.prbs is not None:
+            return "d-axis PRBS excitation"
+        if not self.enabled:
+            return "the controller is disabled (gates blocked)"
+        return None
+
+    def fused_params(self) -> dict:
+        """The compiled controller's and estimator's parameters
+        (:func:`drive_control.irfoc_kernels.irfoc_output`,
+        :func:`drive_plant.im_kernels.global_estimator_step`); ``sp`` is a copy the fused
+        loop updates every period."""
+        return {"cp": self.core.kernel_parameters(self.dt), "sp": self.core.motor._sp.copy(),
+                "V_dc": float(self.V_dc), "estimator": self.estimator.kernel_parameters(),
+                "use_protection": bool(self.config["use_protection"])}
+
+    def fused_state(self):
+        """``(xc, xe)``: :data:`drive_control.irfoc_kernels.CTRL_STATE` and
+        :data:`drive_plant.im_kernels.ESTIMATOR_STATE`."""
+        return self.core.kernel_state(), self.estimator.kernel_state()
+
+    def fused_restore(self, xc, xe) -> None:
+        """Take the state back; the simulated motor gets the estimate's parameters."""
+        self.core.set_kernel_state(xc)
+        self.estimator.set_kernel_state(xe)
+        self.estimate = self.estimator.last
+        self._apply(self.estimate)
+
     def describe(self):
         d = super().describe()
         d["nominal_machine"] = self.spec.to_mapping()

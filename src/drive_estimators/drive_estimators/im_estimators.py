@@ -1,9 +1,12 @@
 """Parameter estimators of the induction-motor rig: thermal, deep bar, global (seed 000 §III).
 
 Seed 000 (Durán et al. 2006, ``shared/seeds/000_5ea011426aee482d.txt``), section III and
-Fig. 5. Pure Python (no rclpy); the plant's cores :mod:`drive_plant.thermal` and
+Fig. 5. Pure modules (no rclpy); the plant's cores :mod:`drive_plant.thermal` and
 :mod:`drive_plant.deep_bar` are reused as the estimators' models (the nominal model: the
-controller's machine file and default thermal/ladder parameters, possibly detuned).
+controller's machine file and default thermal/ladder parameters, possibly detuned). The
+per-period arithmetic is compiled once in :mod:`drive_plant.im_kernels`
+(``thermal_estimator_step``, ``global_estimator_step``, ``deep_bar_estimate``): the classes
+validate, hold the state and call them, as the fused composed run does.
 
 Inputs: the controller's RFOC variables, per control period ``dt`` -- ``i_d``, ``i_q`` [A]
 (stator current in the rotor-flux frame, amplitude-invariant), ``imr`` [A] (``|i_mr|``),
@@ -63,6 +66,9 @@ from dataclasses import asdict, dataclass
 from drive_core.errors import InputError, ParameterError
 from drive_core.im_params import DeepBarRotorParams, LadderParams, ThermalParams
 from drive_core.machines import InductionMachineParams
+import numpy as np
+
+from drive_plant import im_kernels as imk
 from drive_plant.deep_bar import DeepBarRotor
 from drive_plant.thermal import ThermalNetwork
 
@@ -136,14 +142,9 @@ def rfoc_thermal_inputs(params: InductionMachineParams, i_d: float, i_q: float, 
 
 
 def equivalent_frequency(k_H: float, k_F: float, loss: float) -> float:
-    """``w >= 0`` with ``k_H w + k_F w^2 = loss`` (the loss-equivalent frequency) [rad/s]."""
-    if loss <= 0.0:
-        return 0.0
-    if k_F > 0.0:
-        return 2.0 * loss / (k_H + math.sqrt(k_H * k_H + 4.0 * k_F * loss))
-    if k_H > 0.0:
-        return loss / k_H
-    return 0.0
+    """``w >= 0`` with ``k_H w + k_F w^2 = loss`` (the loss-equivalent frequency) [rad/s]
+    (compiled: :func:`drive_plant.im_kernels.equivalent_frequency`)."""
+    return imk.equivalent_frequency(float(k_H), float(k_F), float(loss))
 
 
 class ThermalEstimator:
@@ -184,7 +185,22 @@ class ThermalEstimator:
                                       theta_s=self.theta_a if theta_s0 is None else theta_s0,
                                       theta_r=self.theta_a if theta_r0 is None else theta_r0)
         self.steps = 0
+        #: compiled parameters (drive_plant.im_kernels.THERMAL_FIELDS, ESTIMATOR_FIELDS)
+        self.tq = imk.thermal_parameters(thermal, params.Rs, params.Rr)
+        self.ep = np.array([1.0, 0.0, self.period, self.theta_a, float(params.p), params.Lm, 0.0, 0.0])
         self._clear()
+
+    def kernel_state(self) -> np.ndarray:
+        """:data:`drive_plant.im_kernels.ESTIMATOR_STATE` (the thermal part; nominal ``Rs, Rr, Lr``)."""
+        n, P = self.network, self.params
+        return np.array([self._t, self._is, self._ir, self._Fs, self._Fr, self._wm, n.theta_s,
+                         n.theta_r, P.Rs, P.Rr, P.Lr, float(self.steps), 0.0, 0.0])
+
+    def set_kernel_state(self, xe: np.ndarray) -> None:
+        v = xe.tolist()
+        self._t, self._is, self._ir, self._Fs, self._Fr, self._wm = v[0:6]
+        self.network.theta_s, self.network.theta_r = v[6], v[7]
+        self.steps = int(v[11])
 
     def _clear(self) -> None:
         self._t = 0.0
@@ -239,31 +255,18 @@ class ThermalEstimator:
             raise InputError(f"ThermalEstimator.dt: must be > 0 s, got {dt!r}")
         vals = [_finite(f"ThermalEstimator.{n}", v) for n, v in
                 (("i_d", i_d), ("i_q", i_q), ("imr", imr), ("omega_mr", omega_mr), ("omega_m", omega_m))]
-        is_sq, ir_sq, w_s, w_r = self.inputs(*vals, Lr=Lr)
-        th = self.thermal
-        ws, wr = abs(w_s), abs(w_r)
-        self._t += dt
-        self._is += is_sq * dt
-        self._ir += ir_sq * dt
-        self._Fs += (th.k_Hs * ws + th.k_Fs * ws * ws) * dt
-        self._Fr += (th.k_Hr * wr + th.k_Fr * wr * wr) * dt
-        self._wm += abs(vals[4]) * dt
-        if self._t < self.period * (1.0 - 1e-9):
-            return False
-        self.flush()
-        return True
+        Lr = self.params.Lr if Lr is None else _finite("ThermalEstimator.Lr", Lr)
+        xe = self.kernel_state()
+        stepped = imk.thermal_estimator_step(xe, self.ep, self.tq, dt, *vals, Lr)
+        self.set_kernel_state(xe)
+        return bool(stepped)
 
     def flush(self) -> None:
-        """Advance the network over the accumulated time (no-op if nothing accumulated)."""
-        h = self._t
-        if h <= 0.0:
-            return
-        th = self.thermal
-        w_s = equivalent_frequency(th.k_Hs, th.k_Fs, self._Fs / h)
-        w_r = equivalent_frequency(th.k_Hr, th.k_Fr, self._Fr / h)
-        self.network.step(h, self._is / h, self._ir / h, w_s, w_r, self._wm / h, self.theta_a)
-        self.steps += 1
-        self._clear()
+        """Advance the network over the accumulated time (no-op if nothing accumulated;
+        compiled: :func:`drive_plant.im_kernels.thermal_estimator_flush`)."""
+        xe = self.kernel_state()
+        imk.thermal_estimator_flush(xe, self.ep, self.tq)
+        self.set_kernel_state(xe)
 
     def steady_state(self, i_d, i_q, imr, omega_mr, omega_m) -> tuple[float, float]:
         """Steady temperatures [degC] for constant RFOC variables (the network's analytical one)."""
@@ -296,6 +299,8 @@ class DeepBarEstimator:
         self.params = params
         self.f_max = _param_positive("DeepBarEstimator.f_max", f_max)
         self.rotor = DeepBarRotor(params.Rr, params.Llr, ladder, rotor, T_ref=params.T_ref)
+        #: compiled parameters (drive_plant.im_kernels.DEEP_BAR_FIELDS)
+        self.dbp = imk.deep_bar_parameters(self.rotor)
 
     def __call__(self, omega_r: float, theta_r: float | None = None) -> tuple[float, float]:
         """``(Rr [ohm], Lr [H])`` at the slip angular frequency ``omega_r`` [rad/s, electrical]
@@ -303,9 +308,10 @@ class DeepBarEstimator:
         omega_r = _finite("DeepBarEstimator.omega_r", omega_r)
         if theta_r is not None:
             theta_r = _finite("DeepBarEstimator.theta_r", theta_r)
-        f = min(abs(omega_r) / _TWO_PI, self.f_max)
-        Rr, Llr = self.rotor(f, theta_r)
-        return Rr, self.params.Lm + Llr
+        ep = np.array([0.0, 1.0, 1.0, 0.0, float(self.params.p), self.params.Lm, self.f_max, 0.0])
+        theta = self.rotor.T_ref if theta_r is None else theta_r
+        Rr, Lr = imk.deep_bar_estimate(omega_r, theta, ep, self.dbp, self.rotor._R_arr, self.rotor._L_arr)
+        return Rr, Lr
 
 
 class GlobalEstimator:
@@ -355,6 +361,31 @@ class GlobalEstimator:
             self.Rr, self.Lr = self.deep_bar(0.0, self.thermal.theta_r)
         self._refresh_thermal()
         self.last = self._update()
+        #: compiled parameters (drive_plant.im_kernels.ESTIMATOR_FIELDS)
+        self.ep = np.array([float(self.use_thermal), float(self.use_deep_bar), self.thermal.period,
+                            self.thermal.theta_a, float(params.p), params.Lm,
+                            self.deep_bar.f_max if self.deep_bar else 0.0, self.deep_bar_period])
+        if self.deep_bar is not None:
+            self._db = (self.deep_bar.dbp, self.deep_bar.rotor._R_arr, self.deep_bar.rotor._L_arr)
+        else:
+            self._db = (np.zeros(len(imk.DEEP_BAR_FIELDS)), np.zeros(1), np.zeros(0))
+
+    def kernel_state(self) -> np.ndarray:
+        """:data:`drive_plant.im_kernels.ESTIMATOR_STATE`."""
+        xe = self.thermal.kernel_state()
+        xe[8:11] = (self.Rs, self.Rr, self.Lr)
+        xe[12:14] = (self._db_t, self._db_w)
+        return xe
+
+    def set_kernel_state(self, xe: np.ndarray) -> None:
+        """Take the state back (:meth:`kernel_state`); :attr:`last` is rebuilt."""
+        self.thermal.set_kernel_state(xe)
+        self.Rs, self.Rr, self.Lr, _, self._db_t, self._db_w = xe[8:14].tolist()
+        self.last = self._update()
+
+    def kernel_parameters(self) -> tuple:
+        """``(ep, tq, dbp, R, L)`` of :func:`drive_plant.im_kernels.global_estimator_step`."""
+        return (self.ep, self.thermal.tq) + self._db
 
     @classmethod
     def from_mode(cls, params: InductionMachineParams, mode: str, **kwargs) -> "GlobalEstimator":
@@ -404,24 +435,15 @@ class GlobalEstimator:
             ``Rs``, ``Rr``, ``Lr`` for the simulated motor over the next period, and the
             temperatures.
         """
-        if self.use_thermal:
-            if self.thermal.step(dt, i_d, i_q, imr, omega_mr, omega_m, Lr=self.Lr):
-                self._refresh_thermal()
-        else:
-            for n, v in (("dt", dt), ("i_d", i_d), ("i_q", i_q), ("imr", imr)):
-                _finite(f"GlobalEstimator.{n}", v)
-        if self.use_deep_bar:
-            w_r = _finite("GlobalEstimator.omega_mr", omega_mr) - self.params.p * _finite(
-                "GlobalEstimator.omega_m", omega_m)
-            if self.deep_bar_period > 0.0:
-                self._db_t += dt
-                self._db_w += abs(w_r) * dt
-                if self._db_t >= self.deep_bar_period * (1.0 - 1e-9):
-                    self.Rr, self.Lr = self.deep_bar(self._db_w / self._db_t, self.thermal.theta_r)
-                    self._db_t = self._db_w = 0.0
-            else:
-                self.Rr, self.Lr = self.deep_bar(w_r, self.thermal.theta_r)
-        self.last = self._update()
+        vals = []
+        for n, v in (("dt", dt), ("i_d", i_d), ("i_q", i_q), ("imr", imr), ("omega_mr", omega_mr),
+                     ("omega_m", omega_m)):
+            vals.append(_finite(f"GlobalEstimator.{n}", v))
+        if not vals[0] > 0.0:
+            raise InputError(f"GlobalEstimator.dt: must be > 0 s, got {dt!r}")
+        xe = self.kernel_state()
+        imk.global_estimator_step(xe, *self.kernel_parameters(), *vals)
+        self.set_kernel_state(xe)
         return self.last
 
     def describe(self) -> dict:

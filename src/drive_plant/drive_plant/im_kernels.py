@@ -10,7 +10,15 @@ The one implementation of
 * the deep-bar rotor's ladder (seed 000 Fig. 3, the three-section ladder of
   :mod:`drive_plant.deep_bar`) -- :func:`ladder_bar`, called by
   :class:`drive_plant.deep_bar.DeepBarRotor` (the plant's per-period update and the
-  estimator's deep-bar model).
+  estimator's deep-bar model), and the rotor mapping around it (:func:`deep_bar_rotor`);
+* the two-node thermal network's exact step (seed 000 eq. (2), :func:`thermal_step`, the
+  arithmetic of :meth:`drive_plant.thermal.ThermalNetwork.step`) and the loss-equivalent
+  frequency (:func:`equivalent_frequency`), for the plant and the thermal estimator;
+* the plant's whole control period (:func:`im_plant_period`: inverter limit and dead time,
+  gate blocking, load machine, motor, thermal bookkeeping, parameters of the next period,
+  ADC and encoder samples), called by :meth:`drive_plant.im_plant.IMDrivePlant.step` and by
+  the fused composed run (:mod:`drive_rig.fused_im`) on the flat state
+  :data:`PLANT_STATE`.
 
 The Python classes validate their inputs and call these kernels, so the classes and any
 compiled composed loop give the same bits. As in :mod:`drive_plant.plant_kernels`: no
@@ -29,6 +37,8 @@ import math
 
 import numba
 import numpy as np
+
+from . import plant_kernels as plk
 
 jit = numba.njit(cache=True, error_model="numpy")
 
@@ -240,3 +250,397 @@ def ladder_bar(f, kt, R, L):
             Rb = R[2 * k - 1] * kt
             Z = Rb * Z / (Rb + Z)
     return Z.real, Z.imag / w
+
+
+# ------------------------------------------------------------------ thermal network
+#: thermal parameter vector ``tq`` of :func:`thermal_step` (:func:`thermal_parameters`)
+THERMAL_FIELDS = ("Rs_ref", "Rr_ref", "C_s", "C_r", "G_s0", "G_r0", "G_sr0", "b_s", "b_r", "b_sr",
+                  "k_Hs", "k_Fs", "k_Hr", "k_Fr", "alpha_s", "alpha_r", "T_ref")
+
+
+def thermal_parameters(tp, Rs_ref, Rr_ref) -> np.ndarray:
+    """:data:`THERMAL_FIELDS` of a :class:`~drive_core.im_params.ThermalParams` and the
+    resistances at its ``T_ref`` [ohm]."""
+    return np.array([float(Rs_ref), float(Rr_ref)] + [float(getattr(tp, f)) for f in THERMAL_FIELDS[2:]])
+
+
+@jit
+def resistance(R_ref, alpha, theta, T_ref):
+    """``R_ref (1 + alpha (theta - T_ref))`` [ohm] (:func:`drive_plant.thermal.resistance`)."""
+    return R_ref * (1.0 + alpha * (theta - T_ref))
+
+
+@jit
+def equivalent_frequency(kH, kF, P):
+    """``omega >= 0`` with ``kH omega + kF omega^2 = P`` [rad/s], the loss-averaging frequency
+    of the plant's and the estimator's thermal steps (seed 000 eq. (2) iron losses)."""
+    if P <= 0.0:
+        return 0.0
+    if kF > 0.0:
+        return 2.0 * P / (kH + math.sqrt(kH * kH + 4.0 * kF * P))
+    return P / kH if kH > 0.0 else 0.0
+
+
+@jit
+def expm2(a11, a12, a21, a22, h):
+    """``exp(A h)`` of a real 2x2 matrix in closed form (:func:`drive_plant.thermal._expm2`,
+    which documents it)."""
+    m = 0.5 * (a11 + a22)
+    disc = m * m - (a11 * a22 - a12 * a21)
+    if disc >= 0.0:
+        q = math.sqrt(disc)
+        qh = q * h
+        if qh >= 1.0:
+            l1, l2 = m - q, m + q
+            e1, e2 = math.exp(l1 * h), math.exp(l2 * h)
+            k = 1.0 / (2.0 * q)
+            return (k * (e2 * (a11 - l1) - e1 * (a11 - l2)), k * (e2 - e1) * a12,
+                    k * (e2 - e1) * a21, k * (e2 * (a22 - l1) - e1 * (a22 - l2)))
+        c = math.cosh(qh)
+        s = math.sinh(qh) / q if qh > 1e-12 else h * (1.0 + qh * qh / 6.0)
+    else:
+        q = math.sqrt(-disc)
+        qh = q * h
+        c = math.cos(qh)
+        s = math.sin(qh) / q
+    em = math.exp(m * h)
+    return (em * (c + s * (a11 - m)), em * s * a12, em * s * a21, em * (c + s * (a22 - m)))
+
+
+@jit
+def thermal_step(theta_s, theta_r, h, is_sq, ir_sq, omega_s, omega_r, omega_m, theta_a, tq):
+    """Exact step ``h`` [s] of the two-node network, seed 000 eq. (2), inputs held
+    (:meth:`drive_plant.thermal.ThermalNetwork.step`, same arithmetic): returns the new
+    ``(theta_s, theta_r)`` [degC]; NaN for a singular network (the class raises)."""
+    w = abs(omega_m)
+    Gs = tq[4] * (1.0 + tq[7] * w)
+    Gr = tq[5] * (1.0 + tq[8] * w)
+    Gsr = tq[6] * (1.0 + tq[9] * w)
+    ws, wr = abs(omega_s), abs(omega_r)
+    Fs = tq[10] * ws + tq[11] * ws * ws
+    Fr = tq[12] * wr + tq[13] * wr * wr
+    js = 1.5 * tq[0] * is_sq
+    jr = 1.5 * tq[1] * ir_sq
+    C_s, C_r, a_s, a_r, T_ref = tq[2], tq[3], tq[14], tq[15], tq[16]
+    a11 = (js * a_s - Gs - Gsr) / C_s
+    a12 = Gsr / C_s
+    a21 = Gsr / C_r
+    a22 = (jr * a_r - Gr - Gsr) / C_r
+    b1 = (js * (1.0 - a_s * T_ref) + Fs + Gs * theta_a) / C_s
+    b2 = (jr * (1.0 - a_r * T_ref) + Fr + Gr * theta_a) / C_r
+    det = a11 * a22 - a12 * a21
+    if det == 0.0:
+        return math.nan, math.nan
+    ts = (-a22 * b1 + a12 * b2) / det
+    tr = (a21 * b1 - a11 * b2) / det
+    e11, e12, e21, e22 = expm2(a11, a12, a21, a22, h)
+    x1, x2 = theta_s - ts, theta_r - tr
+    return ts + e11 * x1 + e12 * x2, tr + e21 * x1 + e22 * x2
+
+
+# ------------------------------------------------------------------ deep-bar rotor
+#: deep-bar parameter vector ``dbp`` (:func:`deep_bar_parameters`)
+DEEP_BAR_FIELDS = ("Rr_ref", "Llr_ref", "alpha", "T_ref", "T_lad", "share_R", "share_L", "R0", "L0")
+
+
+def deep_bar_parameters(rotor) -> np.ndarray:
+    """:data:`DEEP_BAR_FIELDS` of a :class:`drive_plant.deep_bar.DeepBarRotor` (its ladder
+    arrays are ``rotor._R_arr``, ``rotor._L_arr``)."""
+    return np.array([rotor.Rr_ref, rotor.Llr_ref, rotor.alpha, rotor.T_ref, rotor._T_lad,
+                     rotor.rotor.share_R, rotor.rotor.share_L, rotor._R0, rotor._L0])
+
+
+@jit
+def deep_bar_rotor(f_slip, theta, dbp, R, L):
+    """``(Rr [ohm], Llr [H])`` of the deep-bar rotor at the slip frequency ``f_slip`` [Hz]
+    and rotor temperature ``theta`` [degC] (seed 000 §III.B, the fitted ladder of Fig. 3
+    with the aluminium law; :meth:`drive_plant.deep_bar.DeepBarRotor.__call__`, same
+    arithmetic)."""
+    alpha, T_ref = dbp[2], dbp[3]
+    kt = 1.0 + alpha * (theta - T_ref)
+    k_lad = 1.0 + alpha * (dbp[4] - T_ref)
+    Rb, Lb = ladder_bar(f_slip, kt / k_lad, R, L)
+    sR, sL = dbp[5], dbp[6]
+    return (dbp[0] * ((1.0 - sR) * kt + sR * Rb * k_lad / dbp[7]),
+            dbp[1] * ((1.0 - sL) + sL * Lb / dbp[8]))
+
+
+# ------------------------------------------------------------------ the plant's period
+#: state vector ``x`` of :func:`im_plant_period` (:class:`drive_plant.im_plant.IMDrivePlant`)
+PLANT_STATE = ("psi_sa", "psi_sb", "psi_ra", "psi_rb", "omega_m", "theta_m", "n_events",
+               "T_L", "T_cmd", "theta_s", "theta_r", "Rs", "Rr", "Llr", "w_slip", "f_slip",
+               "n_acc", "acc_is", "acc_ir", "acc_Fs", "acc_Fr", "acc_w", "v_a", "v_b", "v_c",
+               "blocked", "i_a_meas", "i_b_meas", "i_c_meas", "theta_meas", "omega_meas", "k")
+N_PLANT_STATE = len(PLANT_STATE)
+#: plant parameter vector ``qp`` (:meth:`drive_plant.im_plant.IMDrivePlant.kernel_parameters`)
+PLANT_FIELDS = ("dt", "substeps", "V_dc", "overmodulation", "v_max", "dv_error", "Lm", "Lls", "p",
+                "Rs_ref", "Rr_ref", "Llr_ref", "T_max", "tau_L", "thermal_steps", "use_thermal",
+                "use_deep_bar", "ambient", "psi_min")
+_SQRT3 = math.sqrt(3.0)
+_S32 = 0.5 * _SQRT3
+_TWO_PI = 2.0 * math.pi
+
+
+@jit
+def _coeffs(Lm, Lls, Llr):
+    """``(a, b, c)``: ``i_s = a psi_s - b psi_r``, ``i_r = c psi_r - b psi_s``
+    (:meth:`drive_plant.induction_motor.InductionMotor._coeffs`)."""
+    Ls = Lls + Lm
+    Lr = Llr + Lm
+    D = Ls * Lr - Lm * Lm
+    return Lr / D, Lm / D, Ls / D
+
+
+@jit
+def _inverter_limit(va, vb, qp):
+    return inverter_limit(va, vb, qp[2], qp[3] != 0.0, qp[4])
+
+
+@jit
+def inverter_limit(va, vb, V_dc, overmodulation, v_max):
+    """The two-level inverter's limit of the period-average vector at constant angle
+    [V]: the hexagon (``overmodulation``: every line-to-line voltage within ``+-V_dc``)
+    or the linear circle ``v_max`` (:class:`drive_plant.im_plant.ThreePhaseInverter`)."""
+    if overmodulation:
+        h = _S32 * vb
+        span = abs(1.5 * va - h)
+        s2 = abs(_SQRT3 * vb)
+        if s2 > span:
+            span = s2
+        s3 = abs(1.5 * va + h)
+        if s3 > span:
+            span = s3
+        if span > V_dc:
+            k = V_dc / span
+            return va * k, vb * k
+        return va, vb
+    m2 = va * va + vb * vb
+    vm = v_max
+    if m2 > vm * vm:
+        k = vm / math.sqrt(m2)
+        return va * k, vb * k
+    return va, vb
+
+
+@jit
+def im_update_parameters(x, qp, tq, dbp, R, L):
+    """``Rs, Rr, Llr`` for the next period from the temperatures and the slip frequency at
+    ``t_k`` (:mod:`drive_plant.im_plant` step 1); the slip ``-Rr psi_r x i_r / |psi_r|^2``
+    is computed with the parameters the state was computed with (previous value held
+    below ``psi_min``)."""
+    x[11] = resistance(qp[9], tq[14], x[9], tq[16])
+    pra, prb = x[2], x[3]
+    n2 = pra * pra + prb * prb
+    if n2 < qp[18] * qp[18]:
+        w_slip = _TWO_PI * x[15]
+    else:
+        a, b, c = _coeffs(qp[6], qp[7], x[13])
+        ira = c * x[2] - b * x[0]
+        irb = c * x[3] - b * x[1]
+        w_slip = -x[12] * (pra * irb - prb * ira) / n2
+    x[14] = w_slip
+    x[15] = w_slip / _TWO_PI
+    if qp[16] != 0.0:
+        x[12], x[13] = deep_bar_rotor(x[15], x[10], dbp, R, L)
+    else:
+        x[12] = resistance(qp[10], tq[15], x[10], tq[16])
+        x[13] = qp[11]
+
+
+@jit
+def im_sample(x, za, zb, zc, qp, pa, hist, ring, pe):
+    """The sensor samples at ``t_k`` (:mod:`drive_plant.im_plant` step 7): three current
+    ADCs with the standard normals ``za, zb, zc`` and the encoder."""
+    a, b, c = _coeffs(qp[6], qp[7], x[13])
+    isa = a * x[0] - b * x[2]
+    isb = a * x[1] - b * x[3]
+    h = _S32 * isb
+    x[26] = plk.adc_sample(isa, za, pa)
+    x[27] = plk.adc_sample(-0.5 * isa + h, zb, pa)
+    x[28] = plk.adc_sample(-0.5 * isa - h, zc, pa)
+    x[29], x[30] = plk.encoder_sample(x[5], hist, ring, pe)
+
+
+@jit
+def _open_stator(x, Lm, Llr):
+    k = Lm / (Lm + Llr)
+    x[0] = k * x[2]
+    x[1] = k * x[3]
+
+
+@jit
+def _cexpm1(zr, zi):
+    """``exp(z) - 1`` for complex ``z`` without cancellation (:func:`drive_plant.im_plant.cmath_expm1`)."""
+    em1 = math.expm1(zr)
+    s = math.sin(0.5 * zi)
+    return complex(em1 * math.cos(zi) - 2.0 * s * s, (em1 + 1.0) * math.sin(zi))
+
+
+@jit
+def im_plant_period(x, v_a, v_b, v_c, T_cmd, enable, za, zb, zc, qp, mp, tq, dbp, R, L,
+                    pa, hist, ring, pe):
+    """One control period ``t_k -> t_{k+1}`` of the induction-motor drive plant on finite
+    inputs (:meth:`drive_plant.im_plant.IMDrivePlant.step`, whose module docstring gives
+    the steps: inverter, gate blocking, load machine, motor, thermal network, parameters,
+    sensors); the state ``x`` (:data:`PLANT_STATE`) in place, ``za, zb, zc`` the ADCs'
+    standard normals for the samples at ``t_{k+1}``."""
+    dt = qp[0]
+    Lm = qp[6]
+    p = qp[8]
+    T_L0 = x[7]
+    T_inf = plk.load_limit(T_cmd, qp[12])
+    Rs, Rr, Llr = x[11], x[12], x[13]
+    a, b, c = _coeffs(Lm, qp[7], Llr)
+    if T_inf == T_L0:
+        la, lb, lc = T_L0, 0.0, 0.0
+    else:
+        la, lb, lc = T_inf, T_L0 - T_inf, 1.0 / qp[13]
+    n = int(qp[1])
+    if enable:
+        va, vb = _inverter_limit((2.0 * v_a - v_b - v_c) / 3.0, (v_b - v_c) / _SQRT3, qp)
+        e = qp[5]
+        if e != 0.0:
+            isa = a * x[0] - b * x[2]
+            isb = a * x[1] - b * x[3]
+            h = _S32 * isb
+            ia, ib, ic = isa, -0.5 * isa + h, -0.5 * isa - h
+            ea = -e if ia > 0.0 else (e if ia < 0.0 else 0.0)
+            eb = -e if ib > 0.0 else (e if ib < 0.0 else 0.0)
+            ec = -e if ic > 0.0 else (e if ic < 0.0 else 0.0)
+            va, vb = _inverter_limit(va + (2.0 * ea - eb - ec) / 3.0, vb + (eb - ec) / _SQRT3, qp)
+        (x[0], x[1], x[2], x[3], x[4], x[5], nev) = im_advance(
+            x[0], x[1], x[2], x[3], x[4], x[5], dt, va, vb, Rs, Rr, a, b, c, n, la, lb, lc, mp)
+    else:
+        _open_stator(x, Lm, Llr)
+        Lr = Lm + Llr
+        lam = complex(-Rr / Lr, p * x[4])
+        z = lam * dt
+        if abs(z) > 1e-12:
+            growth = _cexpm1(z.real, z.imag) / dt
+        else:
+            growth = lam
+        emf = (Lm / Lr) * complex(x[2], x[3]) * growth
+        va, vb = emf.real, emf.imag
+        (x[0], x[1], x[2], x[3], x[4], x[5], nev) = im_advance(
+            x[0], x[1], x[2], x[3], x[4], x[5], dt, va, vb, Rs, Rr, a, b, c, n, la, lb, lc, mp)
+        _open_stator(x, Lm, Llr)
+    x[6] += nev
+    h = _S32 * vb
+    x[22], x[23], x[24] = va, -0.5 * va + h, -0.5 * va - h
+    x[8] = T_inf
+    x[7] = plk.load_advance(T_L0, T_inf, dt, qp[13])
+    x[25] = 0.0 if enable else 1.0
+    x[31] += 1.0
+    if qp[15] != 0.0:
+        # this period's losses (state at t_{k+1}, parameters of the period)
+        isa = a * x[0] - b * x[2]
+        isb = a * x[1] - b * x[3]
+        ira = c * x[2] - b * x[0]
+        irb = c * x[3] - b * x[1]
+        ws = abs(x[14] + p * x[4])
+        wr = abs(x[14])
+        x[17] += isa * isa + isb * isb
+        Rr_dc = resistance(qp[10], tq[15], x[10], tq[16])
+        x[18] += (ira * ira + irb * irb) * (Rr / Rr_dc)
+        x[19] += tq[10] * ws + tq[11] * ws * ws
+        x[20] += tq[12] * wr + tq[13] * wr * wr
+        x[21] += abs(x[4])
+        x[16] += 1.0
+        if x[16] >= qp[14]:
+            nn = x[16]
+            x[9], x[10] = thermal_step(
+                x[9], x[10], nn * dt, x[17] / nn, x[18] / nn,
+                equivalent_frequency(tq[10], tq[11], x[19] / nn),
+                equivalent_frequency(tq[12], tq[13], x[20] / nn), x[21] / nn, qp[17], tq)
+            x[16] = 0.0
+            x[17] = x[18] = x[19] = x[20] = x[21] = 0.0
+    im_update_parameters(x, qp, tq, dbp, R, L)
+    if not enable:
+        _open_stator(x, Lm, x[13])          # i_s = 0 exactly with the new period's Llr
+    im_sample(x, za, zb, zc, qp, pa, hist, ring, pe)
+
+
+# ------------------------------------------------ the controller's parameter estimators
+#: state ``xe`` of :func:`global_estimator_step` (:mod:`drive_estimators.im_estimators`):
+#: the thermal model's sums over its period, temperatures, the parameters given to the
+#: simulated motor, the thermal steps done and the deep-bar window's sums
+ESTIMATOR_STATE = ("t", "acc_is", "acc_ir", "acc_Fs", "acc_Fr", "acc_wm", "theta_s", "theta_r",
+                   "Rs", "Rr", "Lr", "steps", "db_t", "db_w")
+#: parameters ``ep`` of the estimators
+ESTIMATOR_FIELDS = ("use_thermal", "use_deep_bar", "period", "theta_a", "p", "Lm", "f_max",
+                    "deep_bar_period")
+
+
+@jit
+def thermal_estimator_flush(xe, ep, tq):
+    """Advance the estimator's network over the accumulated time with the averaged inputs
+    (:meth:`drive_estimators.im_estimators.ThermalEstimator.flush`)."""
+    h = xe[0]
+    if h <= 0.0:
+        return
+    w_s = equivalent_frequency(tq[10], tq[11], xe[3] / h)
+    w_r = equivalent_frequency(tq[12], tq[13], xe[4] / h)
+    xe[6], xe[7] = thermal_step(xe[6], xe[7], h, xe[1] / h, xe[2] / h, w_s, w_r, xe[5] / h,
+                                ep[3], tq)
+    xe[11] += 1.0
+    xe[0] = xe[1] = xe[2] = xe[3] = xe[4] = xe[5] = 0.0
+
+
+@jit
+def thermal_estimator_step(xe, ep, tq, dt, i_d, i_q, imr, omega_mr, omega_m, Lr):
+    """One control period of the thermal estimator fed by the RFOC variables (seed 000 eq.
+    (2); :meth:`drive_estimators.im_estimators.ThermalEstimator.step`): the losses
+    ``|i_s|^2 = i_d^2 + i_q^2``, ``|i_r|^2 = (Lm/Lr)^2 ((|i_mr| - i_d)^2 + i_q^2)``, the iron
+    losses at ``omega_mr`` and the slip ``omega_mr - P omega_m`` and ``|omega_m|`` summed;
+    the network steps when its period is full. Returns True when it stepped."""
+    k = ep[5] / Lr
+    is_sq = i_d * i_d + i_q * i_q
+    ird = imr - i_d
+    ir_sq = k * k * (ird * ird + i_q * i_q)
+    ws = abs(omega_mr)
+    wr = abs(omega_mr - ep[4] * omega_m)
+    xe[0] += dt
+    xe[1] += is_sq * dt
+    xe[2] += ir_sq * dt
+    xe[3] += (tq[10] * ws + tq[11] * ws * ws) * dt
+    xe[4] += (tq[12] * wr + tq[13] * wr * wr) * dt
+    xe[5] += abs(omega_m) * dt
+    if xe[0] < ep[2] * (1.0 - 1e-9):
+        return False
+    thermal_estimator_flush(xe, ep, tq)
+    return True
+
+
+@jit
+def deep_bar_estimate(omega_r, theta_r, ep, dbp, R, L):
+    """``(Rr [ohm], Lr [H])`` of the deep-bar estimator at the slip ``omega_r`` [rad/s]
+    clipped to ``f_max`` (:class:`drive_estimators.im_estimators.DeepBarEstimator`)."""
+    f = abs(omega_r) / _TWO_PI
+    if ep[6] < f:
+        f = ep[6]
+    Rr, Llr = deep_bar_rotor(f, theta_r, dbp, R, L)
+    return Rr, ep[5] + Llr
+
+
+@jit
+def global_estimator_step(xe, ep, tq, dbp, R, L, dt, i_d, i_q, imr, omega_mr, omega_m):
+    """One control period of the global estimator of seed 000 Fig. 5
+    (:meth:`drive_estimators.im_estimators.GlobalEstimator.step`): the thermal model
+    (every ``period``) gives ``Rs(theta_s)`` and, without the deep-bar model, the DC
+    ``Rr(theta_r)``; the deep-bar model gives ``Rr, Lr`` at the slip frequency and the
+    rotor temperature (every period, or on the window mean with ``deep_bar_period``)."""
+    if ep[0] != 0.0:
+        if thermal_estimator_step(xe, ep, tq, dt, i_d, i_q, imr, omega_mr, omega_m, xe[10]):
+            xe[8] = resistance(tq[0], tq[14], xe[6], tq[16])
+            if ep[1] == 0.0:
+                xe[9] = resistance(tq[1], tq[15], xe[7], tq[16])
+    if ep[1] != 0.0:
+        w_r = omega_mr - ep[4] * omega_m
+        if ep[7] > 0.0:
+            xe[12] += dt
+            xe[13] += abs(w_r) * dt
+            if xe[12] >= ep[7] * (1.0 - 1e-9):
+                xe[9], xe[10] = deep_bar_estimate(xe[13] / xe[12], xe[7], ep, dbp, R, L)
+                xe[12] = xe[13] = 0.0
+        else:
+            xe[9], xe[10] = deep_bar_estimate(w_r, xe[7], ep, dbp, R, L)

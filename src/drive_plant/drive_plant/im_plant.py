@@ -59,6 +59,11 @@ One call of :meth:`IMDrivePlant.step` is one control period ``t_k -> t_{k+1}`` (
 As in the DC plant, the samples at ``t_k`` are taken once when the plant reaches ``t_k``, so
 :meth:`IMDrivePlant.measure` may be called any number of times.
 
+Compiled: one period is one call of :func:`drive_plant.im_kernels.im_plant_period` on the
+flat state :data:`~drive_plant.im_kernels.PLANT_STATE` (:meth:`IMDrivePlant.kernel_state`);
+:meth:`IMDrivePlant.step` validates the command, draws the ADC noise and calls it, as the
+fused composed run (:mod:`drive_rig.fused_im`) does, so both give the same bits.
+
 Phase quantities: amplitude-invariant Clarke transform, ``i_alpha = ia``,
 ``i_beta = (ib - ic)/sqrt(3)``; back: ``ia = i_alpha``,
 ``ib = -i_alpha/2 + sqrt(3)/2 i_beta``, ``ic = -i_alpha/2 - sqrt(3)/2 i_beta``.
@@ -76,15 +81,14 @@ from drive_core.im_params import DeepBarRotorParams, LadderParams, ThermalParams
 from drive_core.machines import ConverterParams, InductionMachineParams, MachineSpec
 from drive_core.transforms import clarke, inverse_clarke  # noqa: F401 - re-exported
 
+from . import im_kernels as imk
 from .deep_bar import DeepBarRotor
 from .induction_motor import InductionMotor, default_substeps
 from .load_machine import LoadMachine
-from .sensors import CurrentADC, IncrementalEncoder
+from .sensors import _NOISE_BLOCK, CurrentADC, IncrementalEncoder
 from .thermal import ThermalNetwork, resistance
 
 SQRT3 = math.sqrt(3.0)
-_S32 = 0.5 * SQRT3
-_TWO_PI = 2.0 * math.pi
 #: below this rotor-flux magnitude [V s] the slip frequency is undefined (previous value held)
 _PSI_MIN = 1.0e-3
 
@@ -127,20 +131,8 @@ class ThreePhaseInverter:
                 f"must be below V_dc/sqrt(3) = {self.v_max:g} V")
 
     def _limit(self, va: float, vb: float) -> tuple[float, float]:
-        if self.overmodulation:
-            # largest line-to-line voltage |v_ab|, |v_bc|, |v_ca| of the vector (hexagon)
-            h = _S32 * vb
-            span = max(abs(1.5 * va - h), abs(SQRT3 * vb), abs(1.5 * va + h))
-            if span > self.V_dc:
-                k = self.V_dc / span
-                return va * k, vb * k
-            return va, vb
-        m2 = va * va + vb * vb
-        vm = self.v_max
-        if m2 > vm * vm:
-            k = vm / math.sqrt(m2)
-            return va * k, vb * k
-        return va, vb
+        """The hexagon or circle limit (compiled: :func:`drive_plant.im_kernels.inverter_limit`)."""
+        return imk.inverter_limit(float(va), float(vb), self.V_dc, self.overmodulation, self.v_max)
 
     def applied_vector(self, v_abc_ref, i_abc=(0.0, 0.0, 0.0)) -> tuple[float, float]:
         """Average stator voltage space vector ``(v_alpha, v_beta)`` [V] over a period.
@@ -389,44 +381,107 @@ class IMDrivePlant:
         self.thermal_period = self.thermal_steps * self.dt
         self._p = float(P.p)
         self._Lm = P.Lm
+        #: the compiled period's parameter vectors (drive_plant.im_kernels.PLANT_FIELDS,
+        #: THERMAL_FIELDS, DEEP_BAR_FIELDS and the ladder arrays)
+        self.qp = np.array([self.dt, float(self.substeps), self.inverter.V_dc,
+                            1.0 if self.inverter.overmodulation else 0.0, self.inverter.v_max,
+                            self.inverter.dv_error, P.Lm, P.Lls, self._p, P.Rs, P.Rr, P.Llr,
+                            self.load.T_max, self.load.tau, float(self.thermal_steps),
+                            1.0 if self.use_thermal else 0.0, 1.0 if self.use_deep_bar else 0.0,
+                            ambient, _PSI_MIN])
+        self.tq = imk.thermal_parameters(thermal_params, P.Rs, P.Rr)
+        self.dbp = imk.deep_bar_parameters(self.deep_bar)
         self._k = 0
         self.t_ns = 0
         self._v_abc = (0.0, 0.0, 0.0)
         self._blocked = False
         self._f_slip = 0.0
+        self._w_slip = 0.0
         self._reset_thermal_sums()
-        self._update_parameters()
-        self._sample()
+        # the first parameters: the DC values at the temperature, then the slip (0 Hz held)
+        self._Rr = resistance(P.Rr, thermal_params.alpha_r, self.thermal.theta_r, thermal_params.T_ref)
+        self._Llr = P.Llr
+        self._Rs = P.Rs
+        x = self.kernel_state()
+        imk.im_update_parameters(x, self.qp, self.tq, self.dbp, self.deep_bar._R_arr,
+                                 self.deep_bar._L_arr)
+        za, zb, zc = self._normals()
+        a = self.adcs[0]
+        imk.im_sample(x, za, zb, zc, self.qp, a.pa, self.encoder.hist, self.encoder.ring,
+                      self.encoder.pe)
+        self.set_kernel_state(x)
 
-    # ----------------------------------------------------------- parameters
-    def _slip_omega(self) -> float:
-        """Slip angular frequency [rad/s] from the state (``-Rr psi_r x i_r / |psi_r|^2``)."""
-        m = self.motor
-        pra, prb = m.psi_ra, m.psi_rb
-        n2 = pra * pra + prb * prb
-        if n2 < _PSI_MIN * _PSI_MIN:
-            return _TWO_PI * self._f_slip
-        _, _, ira, irb = m.currents(Llr=self._Llr_state)
-        return -self._Rr * (pra * irb - prb * ira) / n2
+    # ------------------------------------------------------- compiled state
+    def kernel_state(self) -> np.ndarray:
+        """The plant's state as the flat vector of the compiled period
+        (:data:`drive_plant.im_kernels.PLANT_STATE`)."""
+        m, ld, th = self.motor, self.load, self.thermal
+        return np.array([m.psi_sa, m.psi_sb, m.psi_ra, m.psi_rb, m.omega_m, m.theta_m,
+                         float(m.n_events), ld.T_L, ld.T_cmd, th.theta_s, th.theta_r,
+                         self._Rs, self._Rr, self._Llr, self._w_slip, self._f_slip,
+                         float(self._n_acc), self._acc_is, self._acc_ir, self._acc_Fs, self._acc_Fr,
+                         self._acc_w, *self._v_abc, 1.0 if self._blocked else 0.0,
+                         *getattr(self, "_i_meas", (0.0, 0.0, 0.0)),
+                         getattr(self, "_theta_meas", 0.0), getattr(self, "_omega_meas", 0.0),
+                         float(self._k)])
 
-    def _update_parameters(self) -> None:
-        """``Rs, Rr, Llr`` for the next period from the temperatures and the slip at ``t_k``."""
-        th = self.thermal
-        tp = th.params
-        self.T_stator, self.T_rotor = th.theta_s, th.theta_r
-        self._Rs = resistance(self.params.Rs, tp.alpha_s, th.theta_s, tp.T_ref)
-        if not hasattr(self, "_Rr"):          # first call: DC values at the temperature
-            self._Rr = resistance(self.params.Rr, tp.alpha_r, th.theta_r, tp.T_ref)
-            self._Llr_state = self.params.Llr
-        self._w_slip = self._slip_omega()     # with the parameters the state was computed with
-        self._f_slip = self._w_slip / _TWO_PI
-        if self.use_deep_bar:
-            self._Rr, self._Llr = self.deep_bar(self._f_slip, th.theta_r)
-        else:
-            self._Rr = resistance(self.params.Rr, tp.alpha_r, th.theta_r, tp.T_ref)
-            self._Llr = self.params.Llr
+    def set_kernel_state(self, x: np.ndarray) -> None:
+        """Take the state back from the flat vector (:meth:`kernel_state`)."""
+        v = x.tolist()
+        m, ld, th = self.motor, self.load, self.thermal
+        (m.psi_sa, m.psi_sb, m.psi_ra, m.psi_rb, m.omega_m, m.theta_m) = v[0:6]
+        m.n_events = int(v[6])
+        ld.T_L, ld.T_cmd = v[7], v[8]
+        th.theta_s, th.theta_r = v[9], v[10]
+        self.T_stator, self.T_rotor = v[9], v[10]
+        self._Rs, self._Rr, self._Llr, self._w_slip, self._f_slip = v[11:16]
         self._Llr_state = self._Llr
-        self.motor.Llr = self._Llr
+        m.Llr = self._Llr
+        self._n_acc = int(v[16])
+        self._acc_is, self._acc_ir, self._acc_Fs, self._acc_Fr, self._acc_w = v[17:22]
+        self._v_abc = (v[22], v[23], v[24])
+        self._blocked = v[25] != 0.0
+        self._i_meas = (v[26], v[27], v[28])
+        self._theta_meas, self._omega_meas = v[29], v[30]
+        self._k = int(v[31])
+        self.t_ns = self._k * self.dt_ns
+
+    def _normals(self) -> tuple[float, float, float]:
+        """The next standard normal of each phase ADC, in the order a, b, c (0 without noise)."""
+        return tuple(adc._normal() if adc.noise else 0.0 for adc in self.adcs)
+
+    def normals(self, m: int) -> np.ndarray:
+        """The ADCs' standard normals of the next ``m`` samples, ``(m, 3)`` (columns a, b, c),
+        as ``m`` periods of :meth:`step` draw them from the shared generator: each ADC takes
+        its blocks (``_NOISE_BLOCK`` normals) in the order a, b, c when its block is used up
+        (the three always sample together); zeros, nothing drawn, without noise."""
+        out = np.zeros((m, 3))
+        adcs = self.adcs
+        if not adcs[0].noise:
+            return out
+        filled = 0
+        while filled < m:
+            if adcs[0]._pos >= len(adcs[0]._block):
+                for adc in adcs:
+                    adc._block = adc.rng.standard_normal(_NOISE_BLOCK)
+                    adc._pos = 0
+            pos = adcs[0]._pos
+            take = min(m - filled, len(adcs[0]._block) - pos)
+            for j, adc in enumerate(adcs):
+                out[filled:filled + take, j] = adc._block[pos:pos + take]
+                adc._pos = pos + take
+            filled += take
+        return out
+
+    def noise_state(self):
+        """What :meth:`normals` consumes (generator state, each ADC's block and position)."""
+        return (self.rng.bit_generator.state, tuple((a._block, a._pos) for a in self.adcs))
+
+    def set_noise_state(self, st) -> None:
+        """Restore :meth:`noise_state`."""
+        self.rng.bit_generator.state = st[0]
+        for a, (blk, pos) in zip(self.adcs, st[1]):
+            a._block, a._pos = blk, pos
 
     # ------------------------------------------------------------- thermal
     def _reset_thermal_sums(self) -> None:
@@ -437,50 +492,12 @@ class IMDrivePlant:
         self._acc_Fr = 0.0
         self._acc_w = 0.0
 
-    def _accumulate_thermal(self) -> None:
-        """Add this period's losses (state at ``t_{k+1}``, parameters of the period)."""
-        m = self.motor
-        isa, isb, ira, irb = m.currents(Llr=self._Llr)
-        tp = self.thermal.params
-        ws = abs(self._w_slip + self._p * m.omega_m)     # rotor-flux (stator) frequency
-        wr = abs(self._w_slip)
-        self._acc_is += isa * isa + isb * isb
-        # rotor Joule loss of the AC resistance as an equivalent |i_r|^2 at the DC value
-        Rr_dc = resistance(self.params.Rr, tp.alpha_r, self.thermal.theta_r, tp.T_ref)
-        self._acc_ir += (ira * ira + irb * irb) * (self._Rr / Rr_dc)
-        self._acc_Fs += tp.k_Hs * ws + tp.k_Fs * ws * ws
-        self._acc_Fr += tp.k_Hr * wr + tp.k_Fr * wr * wr
-        self._acc_w += abs(m.omega_m)
-        self._n_acc += 1
-
     @staticmethod
     def _equivalent_frequency(kH: float, kF: float, P: float) -> float:
         """``omega >= 0`` with ``kH omega + kF omega^2 = P`` (loss-averaging frequency)."""
-        if P <= 0.0:
-            return 0.0
-        if kF > 0.0:
-            return 2.0 * P / (kH + math.sqrt(kH * kH + 4.0 * kF * P))
-        return P / kH if kH > 0.0 else 0.0
-
-    def _thermal_step(self) -> None:
-        n = self._n_acc
-        tp = self.thermal.params
-        self.thermal.step(n * self.dt, self._acc_is / n, self._acc_ir / n,
-                          self._equivalent_frequency(tp.k_Hs, tp.k_Fs, self._acc_Fs / n),
-                          self._equivalent_frequency(tp.k_Hr, tp.k_Fr, self._acc_Fr / n),
-                          self._acc_w / n, self.ambient)
-        self._reset_thermal_sums()
+        return imk.equivalent_frequency(float(kH), float(kF), float(P))
 
     # ---------------------------------------------------------------- outputs
-    def _sample(self) -> None:
-        """Take the sensor samples at the current ``t_ns`` (once per period)."""
-        m = self.motor
-        isa, isb, _, _ = m.currents(Llr=self._Llr)
-        ia, ib, ic = inverse_clarke(isa, isb)
-        a, b, c = self.adcs
-        self._i_meas = (a.sample(ia), b.sample(ib), c.sample(ic))
-        self._theta_meas, self._omega_meas = self.encoder.sample(m.theta_m)
-
     def measure(self) -> IMMeasurement:
         """The sensor samples at ``t_ns`` (the same values however often called)."""
         return IMMeasurement(self.t_ns, self._i_meas, self._v_abc, self._theta_meas,
@@ -497,15 +514,18 @@ class IMDrivePlant:
                        self._Llr, self._f_slip)
 
     # ------------------------------------------------------------------- step
-    def _open_stator(self) -> None:
-        """Quench the stator current: ``psi_s = (Lm/Lr) psi_r`` (``i_s = 0``, ``psi_r`` kept)."""
-        m = self.motor
-        k = self._Lm / (self._Lm + self._Llr)
-        m.psi_sa = k * m.psi_ra
-        m.psi_sb = k * m.psi_rb
+    def period(self, x: np.ndarray, v_abc, T_load: float, enable: bool, z) -> None:
+        """The compiled period (:func:`drive_plant.im_kernels.im_plant_period`) on the flat
+        state ``x`` with finite inputs and the ADC normals ``z = (za, zb, zc)``."""
+        e = self.encoder
+        imk.im_plant_period(x, float(v_abc[0]), float(v_abc[1]), float(v_abc[2]), float(T_load),
+                            bool(enable), z[0], z[1], z[2], self.qp, self.motor._mp, self.tq,
+                            self.dbp, self.deep_bar._R_arr, self.deep_bar._L_arr,
+                            self.adcs[0].pa, e.hist, e.ring, e.pe)
 
     def step(self, v_abc_ref, T_load_cmd: float, enable: bool = True) -> str | None:
-        """Advance ``t_k -> t_{k+1}``.
+        """Advance ``t_k -> t_{k+1}`` (module docstring, steps 1-7; compiled:
+        :func:`drive_plant.im_kernels.im_plant_period`).
 
         Parameters
         ----------
@@ -526,58 +546,17 @@ class IMDrivePlant:
         Raises
         ------
         InputError
-            If ``v_abc_ref`` is not three numbers or ``T_load_cmd`` not a number.
+            If ``v_abc_ref`` is not three numbers or ``T_load_cmd`` not a number, or the
+            state has become non-finite (the sensors cannot convert it).
         """
         v, T, enable, message = checked_command("im_plant.step", v_abc_ref, T_load_cmd, enable,
                                                 self.t_ns, self.load.T_cmd)
-        load = self.load
-        T_L0 = load.T_L
-        T_inf = load.limit(T)
-        m = self.motor
-        dt = self.dt
-        Rs, Rr, Llr = self._Rs, self._Rr, self._Llr
-        if enable:
-            if self.inverter.dv_error:
-                isa, isb, _, _ = m.currents(Llr=Llr)
-                i_abc = inverse_clarke(isa, isb)
-            else:
-                i_abc = (0.0, 0.0, 0.0)
-            va, vb = self.inverter.applied_vector(v, i_abc)
-            m.advance(dt, va, vb, T_L0, Rs=Rs, Rr=Rr, Llr=Llr, substeps=self.substeps,
-                      T_L_inf=T_inf, tau_L=load.tau)
-        else:
-            self._open_stator()
-            # period-average open-circuit EMF (exact for constant speed), then re-project
-            Lr = self._Lm + Llr
-            lam = complex(-Rr / Lr, self._p * m.omega_m)
-            psi_r0 = complex(m.psi_ra, m.psi_rb)
-            x = lam * dt
-            growth = (cmath_expm1(x) / dt) if abs(x) > 1e-12 else lam
-            emf = (self._Lm / Lr) * psi_r0 * growth
-            va, vb = emf.real, emf.imag
-            m.advance(dt, va, vb, T_L0, Rs=Rs, Rr=Rr, Llr=Llr, substeps=self.substeps,
-                      T_L_inf=T_inf, tau_L=load.tau)
-            self._open_stator()
-        self._v_abc = inverse_clarke(va, vb)
-        load.advance(T_inf, dt)
-        self._blocked = not enable
-        self._k += 1
-        self.t_ns = self._k * self.dt_ns
-        if self.use_thermal:
-            self._accumulate_thermal()
-            if self._n_acc >= self.thermal_steps:
-                self._thermal_step()
-        self._update_parameters()
         if not enable:
-            self._open_stator()          # i_s = 0 exactly with the new period's Llr
-        self._sample()
+            v = (0.0, 0.0, 0.0)
+        x = self.kernel_state()
+        self.period(x, v, T, enable, self._normals())
+        if not all(math.isfinite(c) for c in x[26:30]):
+            raise InputError(f"im_plant.step: the state became non-finite at t = {self.t_ns} ns "
+                             f"(sensors cannot convert {x[26:30].tolist()!r})")
+        self.set_kernel_state(x)
         return message
-
-
-def cmath_expm1(z: complex) -> complex:
-    """``exp(z) - 1`` for a complex ``z`` without cancellation for small ``|z|``."""
-    x, y = z.real, z.imag
-    em1 = math.expm1(x)
-    # exp(x) (cos y + j sin y) - 1 = em1 cos y - 2 sin^2(y/2) + j exp(x) sin y
-    s = math.sin(0.5 * y)
-    return complex(em1 * math.cos(y) - 2.0 * s * s, (em1 + 1.0) * math.sin(y))

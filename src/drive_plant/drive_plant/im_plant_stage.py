@@ -47,3 +47,24 @@ class IMPlantStage(DrivePlantStage):
     def _outputs(self) -> dict:
         m = self.plant.measure()
         return three_phase_outputs(m, m.T_rotor)
+
+    # -- the fused composed run (drive_rig.fused_im) ----------------------------------
+    FUSED_ROLE = "im_plant"
+
+    def fused_params(self) -> dict:
+        """The compiled period's parameter vectors and arrays
+        (:func:`drive_plant.im_kernels.im_plant_period`) and the stage's input flags."""
+        p = self.plant
+        e = p.encoder
+        return {"qp": p.qp, "mp": p.motor._mp, "tq": p.tq, "dbp": p.dbp, "R": p.deep_bar._R_arr,
+                "L": p.deep_bar._L_arr, "pa": p.adcs[0].pa, "hist": e.hist, "ring": e.ring,
+                "pe": e.pe, "use_protection": bool(self.config["use_protection"]),
+                "use_load": bool(self.config["use_load"])}
+
+    def fused_state(self):
+        """:data:`drive_plant.im_kernels.PLANT_STATE` (the encoder's ring buffer is shared in place)."""
+        return self.plant.kernel_state()
+
+    def fused_restore(self, x) -> None:
+        """Take the state back after the fused periods."""
+        self.plant.set_kernel_state(x)

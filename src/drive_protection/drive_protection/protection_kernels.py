@@ -95,3 +95,11 @@ def status_due(level, code, last_level, last_code, t_ns, next_ns):
     """The stage publishes its status on a change of ``(level, code)`` or once ``t_ns``
     reaches ``next_ns`` (every ``status_period``)."""
     return level != last_level or code != last_code or t_ns >= next_ns
+
+
+@jit
+def current_vector_amplitude(ia, ib, ic):
+    """Amplitude of the three-phase current vector ``sqrt(2/3 (ia^2 + ib^2 + ic^2))`` [A]
+    (amplitude-invariant: equals ``|i_dq|``), what the energy meter integrates on the IM rig
+    (:func:`drive_protection.supervisor_stage.current_magnitude`)."""
+    return math.sqrt((2.0 / 3.0) * (ia * ia + ib * ib + ic * ic))

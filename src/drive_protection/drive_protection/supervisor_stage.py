@@ -18,7 +18,7 @@ from drive_core.errors import ParameterError
 from drive_core.machines import load_machine_with_overrides, rated_current_amplitude
 from drive_core.stage import InputSpec, ParamSpec, Stage
 
-from .protection_kernels import TRIP_CODES, status_due
+from .protection_kernels import TRIP_CODES, current_vector_amplitude, status_due
 from .supervisor import Supervisor, SupervisorConfig, decision_output
 
 LEVEL_WORDS = {0: "OK", 1: "WARN", 2: "ERROR"}
@@ -30,8 +30,7 @@ def current_magnitude(currents: dict, three_phase: bool) -> float:
     (amplitude-invariant: equals |i_dq|)."""
     if not three_phase:
         return currents["x"]
-    ia, ib, ic = currents["x"], currents["y"], currents["z"]
-    return math.sqrt((2.0 / 3.0) * (ia * ia + ib * ib + ic * ic))
+    return current_vector_amplitude(float(currents["x"]), float(currents["y"]), float(currents["z"]))
 
 
 class SupervisorStage(Stage):
@@ -149,9 +148,8 @@ class SupervisorStage(Stage):
     FUSED_ROLE = "supervisor"
 
     def fused_unsupported(self) -> str | None:
-        """Why the fused DC loop cannot run this supervisor now (None: it can)."""
-        if self.three_phase:
-            return "three-phase current magnitude (the fused loop is the DC rig's)"
+        """Why the fused loop cannot run this supervisor now (None: it can); the loop takes
+        the DC armature current or, with :attr:`three_phase`, the current-vector amplitude."""
         if self.core.latched or self.pending_nan is not None:
             return "a trip is latched or pending"
         return None

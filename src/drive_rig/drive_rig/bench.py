@@ -13,8 +13,9 @@
    cache, before the timing starts); the per-stage Python run of the same stages is
    printed beside it for context.
 3. ``rig bench --im`` (issue 3): the induction-motor rig's ``im_steady_state`` composed,
-   with and without its bag (:func:`im_composed_rate`), the 4000 s run's wall time
-   extrapolated from it; :func:`im_accuracy` gives the accuracy cost of the control period
+   fused (whole loop compiled) with and without its bag and beside it the per-stage loop
+   (:func:`im_composed_rate`), the 4000 s run's wall time extrapolated from a segment or
+   (``--full``) measured; :func:`im_accuracy` gives the accuracy cost of the control period
    and of the plant's step against finer references.
 
 Absolute numbers on this machine are noisy; the ratios are what the README reports.
@@ -87,18 +88,23 @@ def composed_sim_seconds_per_wall_second(duration: float, dt: float = 1e-4, fuse
             "fused": fused, "hand_over": run.fused_note, "sim_s": duration, "wall_s": wall}
 
 
-def im_composed_rate(duration: float = 2.0, dt: float = 2e-4, record_every: int = 50,
+def im_composed_rate(duration: float = 100.0, dt: float = 2e-4, record_every: int | None = None,
                      bag: bool = True, fused: bool = True) -> dict:
     """Issue 3's speed figure: the unscaled ``im_steady_state`` (IM plant, sensorless IRFOC
     with the global estimator, supervisor, scenario) composed in this process, ``duration``
-    seconds of it, with its bag (periodic topics every ``record_every`` periods,
-    :class:`drive_rig.composed.DecimatedSink`) when ``bag``. Returns the wall time,
-    simulated seconds per wall second, the cost per control period [us] and the 4000 s
-    experiment's wall time extrapolated linearly from it (the per-period cost does not
-    depend on the time in the run: steady operation, no events)."""
+    seconds of it, fused (the whole loop compiled, :mod:`drive_rig.fused_im`) or with
+    ``fused=False`` the per-stage loop, with its bag when ``bag``: the periodic topics every
+    ``record_every`` periods (default: the 4000 s run's own default,
+    :func:`drive_rig.scenarios.im_steady_state`), :class:`drive_rig.composed.DecimatedSink`.
+    Returns the wall and CPU time, simulated seconds per wall second, the cost per control
+    period [us] and the 4000 s experiment's wall time extrapolated linearly from it (the
+    per-period cost does not depend on the time in the run: steady operation, no events;
+    ``duration = 4000`` is the real run)."""
     from .bagio import BagWriter
     from .composed import DecimatedSink
 
+    if record_every is None:
+        record_every = scenarios.make("im_steady_state", dt=dt).record_every
     tmp = Path(tempfile.mkdtemp(prefix="rig-bench-im-"))
     # kernels and the bag writer's modules loaded before the timing
     warm = scenarios.make("im_steady_state", duration=0.01, dt=dt)
@@ -106,20 +112,28 @@ def im_composed_rate(duration: float = 2.0, dt: float = 2e-4, record_every: int 
         ComposedRun(warm.stages(), fused=fused).run(warm.duration, sink=writer.write)
     sc = scenarios.make("im_steady_state", duration=duration, dt=dt, record_every=record_every)
     run = ComposedRun(sc.stages(), fused=fused)
-    loop = "fused (compiled)" if run.fused else f"per-stage loop: {run.fused_reason}"
+    if fused and not run.fused:
+        raise RuntimeError(f"the fused IM run is not available: {run.fused_reason}")
+    loop = "fused (compiled)" if run.fused else f"per-stage loop ({run.fused_reason})"
     t0, c0 = time.perf_counter(), time.process_time()
+    messages = None
     if bag:
         with BagWriter(tmp / "bag", description=sc.describe()) as writer:
             run.run(sc.duration, sink=DecimatedSink(writer.write, run.dt_ns, record_every))
+        messages = sum(writer.counts.values())
     else:
         run.run(sc.duration)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     n = int(round(duration / dt))
     # cpu: this process's CPU time, less sensitive than the wall time to the other jobs
     return {"sim_s": duration, "dt": dt, "record_every": record_every if bag else None,
-            "wall_s": wall, "cpu_s": cpu, "sim_seconds_per_wall_second": duration / wall,
+            "messages": messages, "wall_s": wall, "cpu_s": cpu,
+            "sim_seconds_per_wall_second": duration / wall,
+            "sim_seconds_per_cpu_second": duration / cpu,
             "us_per_period": wall / n * 1e6, "cpu_us_per_period": cpu / n * 1e6,
-            "wall_4000s_extrapolated_s": 4000.0 / duration * wall, "loop": loop}
+            "wall_4000s_extrapolated_s": 4000.0 / duration * wall,
+            "cpu_4000s_extrapolated_s": 4000.0 / duration * cpu, "loop": loop,
+            "hand_over": run.fused_note}
 
 
 def im_accuracy(thermal_time_scale: float = 100.0, duration: float = 40.0) -> dict:
@@ -160,20 +174,31 @@ def im_accuracy(thermal_time_scale: float = 100.0, duration: float = 40.0) -> di
     return out
 
 
-def im_bench_line(quick: bool = False, accuracy: bool = False) -> str:
-    """The ``rig bench --im`` lines: :func:`im_composed_rate` with and without the bag, and
-    with ``accuracy`` :func:`im_accuracy` (minutes)."""
-    d = 0.5 if quick else 2.0
-    r = im_composed_rate(d, bag=True)
-    r0 = im_composed_rate(d, bag=False)
+def im_bench_line(quick: bool = False, accuracy: bool = False, full: bool = False) -> str:
+    """The ``rig bench --im`` lines, measured side by side in this run: the fused loop on a
+    segment of the 4000 s run (100 s, ``quick`` 20 s; ``full``: the whole 4000 s) with and
+    without its bag, the per-stage loop on 2 s (``quick`` 0.5 s) with the bag, and their
+    ratio; with ``accuracy`` :func:`im_accuracy` (minutes)."""
+    seg = 4000.0 if full else (20.0 if quick else 100.0)
+    r = im_composed_rate(seg, bag=True)
+    r0 = im_composed_rate(seg, bag=False)
+    rp = im_composed_rate(0.5 if quick else 2.0, bag=True, fused=False)
+    how = "the whole run" if full else f"extrapolated from {seg:g} s of it"
+    ratio = rp["cpu_us_per_period"] / r["cpu_us_per_period"]
     lines = [
-        "rig bench --im (issue 3: the 4000 s im_steady_state, composed, dt = 200 us)",
-        f"  with bag (every {r['record_every']} periods): {r['sim_seconds_per_wall_second']:.3f} sim s / wall s, "
-        f"{r['us_per_period']:.1f} us per period (CPU {r['cpu_us_per_period']:.1f} us) -> 4000 s in "
-        f"{r['wall_4000s_extrapolated_s'] / 3600:.2f} h (target >= 50 sim s / wall s; {r['loop']})",
-        f"  without bag:                    {r0['sim_seconds_per_wall_second']:.3f} sim s / wall s, "
-        f"{r0['us_per_period']:.1f} us per period (CPU {r0['cpu_us_per_period']:.1f} us)"]
-    res = {"with_bag": r, "without_bag": r0}
+        "rig bench --im (issue 3: the 4000 s im_steady_state, composed, dt = 200 us; target >= 50 sim s / wall s)",
+        f"  fused, with bag (every {r['record_every']} periods, {r['messages']} messages): "
+        f"{r['sim_seconds_per_wall_second']:.1f} sim s / wall s ({r['sim_seconds_per_cpu_second']:.1f} per CPU s), "
+        f"{r['us_per_period']:.2f} us per period (CPU {r['cpu_us_per_period']:.2f} us) -> 4000 s in "
+        f"{r['wall_4000s_extrapolated_s']:.0f} s wall, {r['cpu_4000s_extrapolated_s']:.0f} s CPU ({how})",
+        f"  fused, without bag:           {r0['sim_seconds_per_wall_second']:.1f} sim s / wall s "
+        f"({r0['sim_seconds_per_cpu_second']:.1f} per CPU s), {r0['us_per_period']:.2f} us per period "
+        f"(CPU {r0['cpu_us_per_period']:.2f} us)",
+        f"  per-stage loop, with bag:     {rp['sim_seconds_per_wall_second']:.2f} sim s / wall s, "
+        f"{rp['us_per_period']:.1f} us per period (CPU {rp['cpu_us_per_period']:.1f} us, {rp['sim_s']:g} s)",
+        f"  fused / per-stage (CPU per period): {ratio:.0f} x"]
+    res = {"fused_with_bag": r, "fused_without_bag": r0, "per_stage_with_bag": rp,
+           "ratio_cpu": ratio}
     if accuracy:
         acc = res["accuracy"] = im_accuracy()
         lines.append("  accuracy (im_steady_state, thermal time / 100, 40 s):")

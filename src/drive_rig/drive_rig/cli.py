@@ -113,7 +113,7 @@ def cmd_bench(args) -> int:
     from .bench import im_bench_line, run_bench
 
     if args.im:
-        print(im_bench_line(quick=args.quick, accuracy=args.accuracy))
+        print(im_bench_line(quick=args.quick, accuracy=args.accuracy, full=args.full))
         return 0
     print(run_bench(duration=args.duration, quick=args.quick))
     return 0
@@ -191,6 +191,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="only issue 3's figure: the induction-motor rig composed, with its bag")
     s.add_argument("--accuracy", action="store_true",
                    help="with --im: also the accuracy against finer steps (several minutes)")
+    s.add_argument("--full", action="store_true",
+                   help="with --im: time the whole 4000 s run instead of a 100 s segment")
     s.set_defaults(fn=cmd_bench)
 
     s = sub.add_parser("report", help="consistency reports: seed002 (datasheet values and claims vs recordings)")

@@ -1,4 +1,6 @@
-"""The fused composed run: the DC rig's whole lockstep loop in one compiled loop.
+"""The fused composed run: the DC rig's whole lockstep loop in one compiled loop (the IM
+rig's is :mod:`drive_rig.fused_im`, planned and dispatched here, sharing the supervisor
+period, the cache check and the hand-over reasons).
 
 :class:`drive_rig.composed.ComposedRun` dispatches here when every stage of the run provides
 a compiled kernel (``FUSED_ROLE``, ``fused_params()``, ``fused_state()``,
@@ -64,6 +66,32 @@ _MIRRORED = ("step", "initial_outputs", "active_inputs", "missing", "_outputs", 
 CHUNK = 16384
 
 _jit = numba.njit(cache=True, error_model="numpy")
+
+
+@_jit
+def supervisor_period(sx, sxn, sp, i_m, i_abs, w_m, v_cmd, has_v_cmd, t_ns):
+    """The supervisor stage's period on the measurements of ``t_k`` (latching checks, the
+    energy meter on ``i_abs``, the decision, the status rule; :mod:`drive_protection.
+    protection_kernels`): the new state into ``sxn``. Returns ``(latched, i_limit, enable,
+    meter_fraction, emit_status, level, kind)``; ``latched``: the period must be handed over."""
+    latch = prk.supervisor_checks(prk.TRIP_NONE, i_m, w_m, v_cmd, has_v_cmd, sp[8])
+    if latch != prk.TRIP_NONE:
+        return True, 0.0, 0.0, 0.0, False, 0, 0
+    E, mt, lx, en_s, lz, level, okind = prk.supervisor_decide(
+        0, sx[0], sx[1] != 0.0, i_abs, sp[0], sp[1], sp[2], sp[3], sp[4], sp[5], sp[6], sp[7])
+    ly = 1.0 if en_s else 0.0
+    code = prk.TRIP_METER if okind == prk.OUT_METER else prk.TRIP_NONE
+    sxn[0] = E
+    sxn[1] = 1.0 if mt else 0.0
+    emit = prk.status_due(level, code, int(sx[2]), int(sx[3]), t_ns, int(sx[4]))
+    if emit:
+        sxn[2] = level
+        sxn[3] = code
+        sxn[4] = t_ns + sp[9]
+    sxn[5] = t_ns
+    sxn[6] = i_m
+    sxn[7] = w_m
+    return False, lx, ly, lz, emit, level, okind
 
 
 @_jit
@@ -159,25 +187,10 @@ def fused_steps(k0, k1, n, dt_ns, fl,
         # ---- supervisor (voltage command of t_{k-1})
         lx = ly = lz = 0.0
         if fl[F_SUP] != 0:
-            latch = prk.supervisor_checks(prk.TRIP_NONE, i_m, w_m, carry[C_VCMD],
-                                          carry[C_HAS_VCMD] != 0.0, sp[8])
-            if latch != prk.TRIP_NONE:
+            latched, lx, ly, lz, emit, level, okind = supervisor_period(
+                sx, sxn, sp, i_m, abs(i_m), w_m, carry[C_VCMD], carry[C_HAS_VCMD] != 0.0, t_ns)
+            if latched:
                 return k, HAND_SUPERVISOR
-            E, mt, lx, en_s, lz, level, okind = prk.supervisor_decide(
-                0, sx[0], sx[1] != 0.0, abs(i_m), sp[0], sp[1], sp[2], sp[3], sp[4], sp[5], sp[6],
-                sp[7])
-            ly = 1.0 if en_s else 0.0
-            code = prk.TRIP_METER if okind == prk.OUT_METER else prk.TRIP_NONE
-            sxn[0] = E
-            sxn[1] = 1.0 if mt else 0.0
-            emit = prk.status_due(level, code, int(sx[2]), int(sx[3]), t_ns, int(sx[4]))
-            if emit:
-                sxn[2] = level
-                sxn[3] = code
-                sxn[4] = t_ns + sp[9]
-            sxn[5] = t_ns
-            sxn[6] = i_m
-            sxn[7] = w_m
             out[O_EMIT, j] = 1.0 if emit else 0.0
             out[O_LEVEL, j] = level
             out[O_KIND, j] = okind
@@ -252,10 +265,22 @@ class FusedPlan:
                 self.reason = f"stage {s.name}: {why}"
                 return
             self.by_role[role] = s
-        for need in ("dc_plant", "dc_controller", "scenario"):
+        #: which compiled loop: "dc" (:func:`fused_steps`) or "im" (:mod:`drive_rig.fused_im`)
+        self.rig = "im" if "im_plant" in self.by_role else "dc"
+        needs, allowed = _RIGS[self.rig]
+        for need in needs:
             if need not in self.by_role:
-                self.reason = f"the fused DC loop needs a {need} stage"
+                self.reason = f"the fused {self.rig.upper()} loop needs a {need} stage"
                 return
+        extra = sorted(set(self.by_role) - set(needs) - set(allowed))
+        if extra:
+            self.reason = f"the fused {self.rig.upper()} loop has no place for {', '.join(extra)}"
+            return
+        sup = self.by_role.get("supervisor")
+        if sup is not None and getattr(sup, "three_phase", False) != (self.rig == "im"):
+            self.reason = (f"the supervisor measures a {'three-phase' if sup.three_phase else 'DC'} "
+                           f"current, the plant is the {self.rig.upper()} rig's")
+            return
         keys = {i.key for s in stages for i in s.inputs_used()}
         if "supervisor" not in self.by_role and "protection_limits" in keys:
             self.reason = "a stage waits for protection_limits but there is no supervisor"
@@ -265,10 +290,15 @@ class FusedPlan:
         return self.reason is None
 
 
+#: per rig: the roles the compiled loop needs, and those it may have besides
+_RIGS = {"dc": (("dc_plant", "dc_controller", "scenario"), ("supervisor", "load_torque_observer")),
+         "im": (("im_plant", "im_controller", "scenario"), ("supervisor",))}
+
+
 def warm_up(im: bool = True) -> float:
-    """Compile (or load from the cache) every kernel of the fused loop and, with ``im``, the
-    induction-motor rig's kernels (:mod:`drive_plant.im_kernels`,
-    :mod:`drive_control.irfoc_kernels`); returns seconds."""
+    """Compile (or load from the cache) every kernel of the fused DC loop and, with ``im``,
+    of the fused IM loop (:mod:`drive_rig.fused_im`, through ``im_speed_step``) and the
+    stages' kernels on the per-stage path; returns seconds."""
     import time
 
     from . import scenarios
@@ -290,34 +320,44 @@ def warm_up(im: bool = True) -> float:
 
 
 _KERNEL_MODULES = (plk, ck, ok, prk, pk)
-_checked_cache = False
+_checked: set = set()
 
 
-def _check_cache() -> None:
-    """Flush :func:`fused_steps`' cache when a kernel module it calls has changed."""
-    global _checked_cache
-    if _checked_cache:
+def check_cache(func, modules, own_file) -> None:
+    """Flush the numba cache of the compiled loop ``func`` when a kernel module it calls
+    (``modules``) or its own file has changed (numba checks only the own file's time stamp)."""
+    if func in _checked:
         return
-    _checked_cache = True
+    _checked.add(func)
     try:
         h = hashlib.sha256()
-        for path in [m.__file__ for m in _KERNEL_MODULES] + [__file__]:
+        for path in [m.__file__ for m in modules] + [own_file]:
             h.update(Path(path).read_bytes())
         digest = h.hexdigest()
-        stamp = Path(fused_steps._cache.cache_path) / "fused_steps.kernels.sha256"
+        stamp = Path(func._cache.cache_path) / f"{func.__name__}.kernels.sha256"
         if not stamp.exists() or stamp.read_text() != digest:
-            fused_steps._cache.flush()
+            func._cache.flush()
             stamp.parent.mkdir(parents=True, exist_ok=True)
             stamp.write_text(digest)
     except OSError:
         pass   # a read-only cache only costs a compile
 
 
+def _check_cache() -> None:
+    """Flush :func:`fused_steps`' cache when a kernel module it calls has changed."""
+    check_cache(fused_steps, _KERNEL_MODULES, __file__)
+
+
 # ---------------------------------------------------------------------------- running
 def run_fused(run, plan: FusedPlan, n_steps: int, sink, progress) -> int:
     """Run periods 0 .. ``n_steps`` of ``run`` (a ComposedRun whose initial outputs are
     emitted) compiled; returns the period the per-stage loop continues from (``n_steps + 1``
-    when done). Emits every output to ``sink`` in the per-stage order and counts them."""
+    when done). Emits every output to ``sink`` in the per-stage order and counts them. The
+    IM rig's plan runs :func:`drive_rig.fused_im.run_fused_im`."""
+    if plan.rig == "im":
+        from .fused_im import run_fused_im
+
+        return run_fused_im(run, plan, n_steps, sink, progress)
     _check_cache()
     R = plan.by_role
     plant, ctrl, scen = R["dc_plant"], R["dc_controller"], R["scenario"]

@@ -690,15 +690,19 @@ def im_steady_state(thermal_model: bool = True, thermal_time_scale: float = 1.0,
     (thermal capacitances of the machine file), meant for ``rig run --composed``.
     ``record_every`` N: a composed run records the periodic topics at every N-th period only
     (the bag's description and ``rig.recording`` say so); 0 (default): every period for runs
-    up to 60 s, every 10 ms (``round(0.01 / dt)`` periods) for longer ones. Findings: speed
-    error and its drift, temperatures measured and estimated.
+    up to 60 s, every 100 ms (``round(0.1 / dt)`` periods) for longer ones: the findings
+    (speed drift, temperatures) move with the thermal time constants (265 s, 1543 s), which
+    40 000 samples per topic over 4000 s resolve, while the bag of every 10 ms (5.6 M
+    messages at ~8 us each) would cost more wall time than the whole compiled loop; the
+    supervisor's status events are always recorded. Findings: speed error and its drift,
+    temperatures measured and estimated.
     """
     if not thermal_time_scale >= 1.0:
         raise ParameterError(f"scenario im_steady_state: thermal_time_scale must be >= 1, got {thermal_time_scale!r}")
     if isinstance(record_every, bool) or not isinstance(record_every, int) or record_every < 0:
         raise ParameterError(f"scenario im_steady_state: record_every must be an integer >= 0, got {record_every!r}")
     if record_every == 0:
-        record_every = 1 if duration <= 60.0 else max(1, round(0.01 / dt))
+        record_every = 1 if duration <= 60.0 else max(1, round(0.1 / dt))
     from drive_core.im_params import ThermalParams
 
     base = ThermalParams()
