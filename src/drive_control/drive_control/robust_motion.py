@@ -1,9 +1,18 @@
-"""Robust motion control of the DC machine by estimated mechanical quantities (seed 001 §9.4).
+"""Robust motion control by estimated mechanical quantities (seed 001 §9.4), DC or PMSM.
 
-Two controllers, both with the DC controllers' interface (``step_values(omega_ref,
-omega_m, i_a, i_max, V_dc) -> ControlOutput``, ``reset()``, ``describe()``; see
-:mod:`drive_control.dc_cascade`), both ending in the rig's IMC current PI with back-EMF
-feed-forward (:meth:`drive_control.dc_cascade.CascadeGains.design`, current part).
+Two controllers that act on torque (current) and speed only, through the nominal
+mechanics :math:`J_n\\dot\\omega = K_{tn} i - T_{dis}` (:class:`MotionModel`: ``J_n``,
+``K_tn``, ``B_n`` of a DC machine, ``K_t``, or of a PMSM, :math:`k_t = 3/2\\,p\\,\\psi_{pm}` with
+``i`` = :math:`i_q`). Each has a machine-agnostic core,
+``current_reference(omega_ref, y, i_meas, i_max) -> i_ref`` (the torque-current reference of
+the period from the speed feedback ``y`` and the measured torque current), and, on a DC
+machine, the DC controllers' interface (``step_values(omega_ref, y, i_a, i_max, V_dc) ->
+ControlOutput``, ``reset()``, ``describe()``; see :mod:`drive_control.dc_cascade`) ending in
+the rig's IMC current PI with back-EMF feed-forward
+(:meth:`drive_control.dc_cascade.CascadeGains.design`, current part). On the PMSM the inner
+loop is the FOC's current control in torque mode (``i_q^* = i_ref``,
+:class:`drive_control.pmsm_foc.PMSMFOCController`; the stage
+:mod:`drive_control.robust_motion_stage` composes them).
 
 Robust acceleration controller (:class:`RobustAccelerationController`)
 ----------------------------------------------------------------------
@@ -20,7 +29,12 @@ torque (Fig. 9-20):
 
 with :math:`\\hat T_{dis}` from the disturbance observer of eq. (9.40)
 (:class:`drive_estimators.disturbance_observer.DisturbanceObserver`, cut-off ``g``, fed
-with the limited current reference as in Fig. 9-19, or the measured current). With
+with the limited current reference as in Fig. 9-19, or the measured current). Its speed
+(``speed_source``) is the encoder's measured speed, or the instantaneous speed observer's
+(eqs. (9.41)-(9.47), fed the encoder angle read every ``K`` periods): the DOB on the
+observer's speed (seed 001 §9.4.2: the observer "is an expansion of the disturbance
+observer"), for a low-resolution encoder whose counted speed would put
+:math:`g J_n \\Delta\\omega_q` of noise on :math:`\\hat T_{dis}`. With
 :math:`T_{dis} = K_{tn} I_a - J_n\\dot\\omega` (eq. (9.39)) the loop becomes (Fig. 9-21)
 
 .. math::  J_n\\,s\\,\\omega = J_n\\dot\\omega^{ref} - \\frac{s}{s + g}\\,T_{dis},
@@ -45,31 +59,51 @@ double pole at :math:`-\\omega_s`, :math:`K_{p\\omega} = (2\\hat J\\omega_s - B_
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import Any
 
-from drive_core.errors import ParameterError
+from drive_core.errors import InputError, ParameterError
 from drive_core.machines import DCMachineParams, MachineSpec
-from drive_estimators.disturbance_observer import DisturbanceObserver, check_finite_inputs, positive_parameter
+from drive_estimators.disturbance_observer import (DisturbanceObserver, MotionModel, check_finite_inputs,
+                                                   positive_parameter)
 
 from .dc_cascade import CascadeGains, ControlOutput, _check_common
 from .pi import PI
 
-__all__ = ["RobustAccelerationController", "SelfTuningSpeedController", "make_motion_controller",
-           "MOTION_CONTROLLER_KINDS"]
+__all__ = ["MotionModel", "RobustAccelerationController", "SelfTuningSpeedController", "make_motion_controller",
+           "MOTION_CONTROLLER_KINDS", "SPEED_SOURCES", "speed_pi_design"]
 
 _NAN = math.nan
 
+#: speed feedback of the DOB controller: the encoder's measured speed or the instantaneous speed observer's
+SPEED_SOURCES = ("encoder", "observer")
 
-def _params(machine) -> DCMachineParams:
-    if isinstance(machine, MachineSpec):
-        if machine.machine != "dc" or not isinstance(machine.parameters, DCMachineParams):
-            raise ParameterError(f"robust motion control: needs a DC machine, got {machine.machine!r}")
-        return machine.parameters
-    if not isinstance(machine, DCMachineParams):
-        raise ParameterError(f"machine: need DCMachineParams or MachineSpec, got {type(machine).__name__}")
-    return machine
+
+def speed_pi_design(J: float, B: float, K_t: float, omega_s: float) -> tuple[float, float, float]:
+    """Pole-placement speed PI ``(Kp_w [A s/rad], Ki_w [A/rad], b_w [-])`` for inertia ``J`` [kg m^2].
+
+    The speed part of :meth:`drive_control.dc_cascade.CascadeGains.design` (same arithmetic)
+    for any torque current: a critically damped double pole at :math:`-\\omega_s`,
+    :math:`K_{p\\omega} = (2J\\omega_s - B)/K_t`, :math:`K_{i\\omega} = J\\omega_s^2/K_t`, and the
+    set-point weight :math:`b_\\omega = K_{i\\omega}/(K_{p\\omega}\\omega_s)` that cancels the PI zero.
+
+    Raises
+    ------
+    ParameterError
+        ``omega_s`` below the machine's own damping ``B/(2J)`` (no positive ``Kp_w``).
+    """
+    Kp_w = (2.0 * J * omega_s - B) / K_t
+    if not Kp_w > 0.0:
+        raise ParameterError(f"omega_s: {omega_s:g} rad/s is below the machine's own damping B/(2J) = "
+                             f"{B / (2.0 * J):g} rad/s; choose a larger speed bandwidth")
+    Ki_w = J * omega_s * omega_s / K_t
+    return Kp_w, Ki_w, Ki_w / (Kp_w * omega_s)
+
+
+def _dc_params(machine) -> DCMachineParams | None:
+    """The DC machine's parameters (the IMC current loop needs R, L, Ke), else None."""
+    p = machine.parameters if isinstance(machine, MachineSpec) else machine
+    return p if isinstance(p, DCMachineParams) else None
 
 
 def _flag(where: str, name: str, value) -> bool:
@@ -112,9 +146,11 @@ class RobustAccelerationController:
 
     Parameters
     ----------
-    machine : DCMachineParams or MachineSpec
-        Nominal model: ``J`` (:math:`J_n`) [kg m^2], ``Kt`` (:math:`K_{tn}`) [N m/A],
-        ``R`` [ohm], ``L`` [H], ``Ke`` [V s/rad] (current loop and feed-forward).
+    machine : DCMachineParams, PMSMParams, MachineSpec or MotionModel
+        Nominal model: :math:`J_n` [kg m^2], :math:`K_{tn}` [N m/A] (:class:`MotionModel`);
+        a DC machine's ``R`` [ohm], ``L`` [H], ``Ke`` [V s/rad] also give the current loop and
+        feed-forward of :meth:`step_values` (otherwise the inner loop is the caller's, e.g. the
+        PMSM's FOC, fed with :meth:`current_reference`).
     dt : float
         Control period [s].
     K_v : float
@@ -136,16 +172,29 @@ class RobustAccelerationController:
         ``"measured"``: the measured armature current.
     back_emf_ff : bool
         Back-EMF feed-forward in the current loop (default on).
+    speed_source : str
+        ``"encoder"``: the speed input ``y`` is the measured speed [rad/s]; ``"observer"``:
+        ``y`` is the encoder angle [rad], read every ``K`` periods by the instantaneous speed
+        observer (eqs. (9.41)-(9.47), its torque current the reference of the period before,
+        as (9.35)), whose speed feeds the DOB and the speed controller.
+    K : int
+        Observer: control periods per encoder read-out (``T1 = K dt``).
+    pole : float
+        Observer: double error pole per read-out, [0, 1).
+    angle_resolution : float
+        Observer: encoder count [rad] (``2 pi / cpr``).
     """
 
     kind = "dob"
 
     def __init__(self, machine, dt: float, K_v: float = 2.0 * math.pi * 30.0, K_iv: float = 0.0,
                  g: float = 2.0 * math.pi * 200.0, omega_c: float = 2.0 * math.pi * 300.0,
-                 dob_feedback: bool = True, dob_current: str = "reference", back_emf_ff: bool = True):
-        m = _params(machine)
+                 dob_feedback: bool = True, dob_current: str = "reference", back_emf_ff: bool = True,
+                 speed_source: str = "encoder", K: int = 10, pole: float = 0.6, angle_resolution: float = 0.0):
+        m = MotionModel.of(machine)
         where = "robust acceleration controller"
-        self.machine = m
+        self.machine = machine.parameters if isinstance(machine, MachineSpec) else machine
+        self.model = m
         self.dt = positive_parameter(where, "dt", dt)
         self.K_v = positive_parameter(where, "K_v", K_v)
         if isinstance(K_iv, bool) or not isinstance(K_iv, (int, float)) or not (0.0 <= K_iv < math.inf):
@@ -156,22 +205,87 @@ class RobustAccelerationController:
             raise ParameterError(f"{where} dob_current: 'reference' or 'measured', got {dob_current!r}")
         self.dob_feedback = dob_feedback
         self.dob_current = dob_current
-        self.dob = DisturbanceObserver(m.J, m.Kt, g, self.dt)
-        self.current = _CurrentLoop(m, positive_parameter(where, "omega_c", omega_c), self.dt,
-                                    _flag(where, "back_emf_ff", back_emf_ff))
-        self._J_over_K = m.J / m.Kt
-        self._inv_K = 1.0 / m.Kt
+        if speed_source not in SPEED_SOURCES:
+            raise ParameterError(f"{where} speed_source: one of {', '.join(SPEED_SOURCES)}, got {speed_source!r}")
+        self.speed_source = speed_source
+        self.speed_observer = None
+        if speed_source == "observer":
+            from drive_estimators.instantaneous_speed_observer import InstantaneousSpeedObserver
+
+            self.speed_observer = InstantaneousSpeedObserver(m.J_n, m.K_tn, self.dt, K, pole, angle_resolution,
+                                                             B_n=m.B_n)
+        self.dob = DisturbanceObserver(m.J_n, m.K_tn, g, self.dt)
+        self.omega_c = positive_parameter(where, "omega_c", omega_c)
+        dc = _dc_params(machine)
+        self.current = (_CurrentLoop(dc, self.omega_c, self.dt, _flag(where, "back_emf_ff", back_emf_ff))
+                        if dc is not None else None)
+        self._J_over_K = m.J_n / m.K_tn
+        self._inv_K = 1.0 / m.K_tn
+        self.reset()
+
+    def reset(self) -> None:
+        """Clear the observers, the speed integrator and the current PI."""
+        self.dob.reset()
+        if self.current is not None:
+            self.current.reset()
+        if self.speed_observer is not None:
+            self.speed_observer.reset()
         self.speed_integral = 0.0   # K_iv * integral of the speed error [rad/s^2]
         self.T_dis = 0.0            # last disturbance estimate [N m]
         self.accel_ref = 0.0        # last acceleration reference [rad/s^2]
+        self.omega_fb = 0.0         # last speed feedback [rad/s]
+        self._i_prev = None         # the current reference held over the period just ended [A]
 
-    def reset(self) -> None:
-        """Clear the observer, the speed integrator and the current PI."""
-        self.dob.reset()
-        self.current.reset()
-        self.speed_integral = 0.0
-        self.T_dis = 0.0
-        self.accel_ref = 0.0
+    def current_reference(self, omega_ref: float, y: float, i_meas: float, i_max: float) -> float:
+        """The torque-current reference of the period (Fig. 9-20), machine-agnostic.
+
+        Parameters
+        ----------
+        omega_ref : float
+            Speed reference [rad/s].
+        y : float
+            Measured speed [rad/s] (``speed_source`` encoder) or encoder angle [rad] (observer).
+        i_meas : float
+            Measured torque current [A] (DC armature current, PMSM :math:`i_q`).
+        i_max : float
+            Current limit [A], >= 0.
+
+        Returns
+        -------
+        float
+            :math:`I^{ref} = (J_n/K_{tn})\\dot\\omega^{ref} + \\hat T_{dis}/K_{tn}` limited to
+            ``+-i_max`` [A]; the DOB is advanced with it (or with ``i_meas``).
+
+        Raises
+        ------
+        InputError
+            A non-finite input or ``i_max < 0`` (named).
+        """
+        check_finite_inputs("robust acceleration controller", omega_ref=omega_ref, y=y, i_meas=i_meas,
+                            i_max=i_max)
+        if i_max < 0.0:
+            raise InputError(f"robust acceleration controller input i_max: must be >= 0 [A], got {i_max!r}")
+        if self.speed_observer is not None:
+            omega_m = self.speed_observer.step(self._i_prev if self._i_prev is not None else i_meas, y)
+        else:
+            omega_m = y
+        self.omega_fb = omega_m
+        T_dis = self.dob.estimate(omega_m)
+        self.T_dis = T_dis
+        e = omega_ref - omega_m
+        a_ref = self.K_v * e + self.speed_integral
+        self.accel_ref = a_ref
+        i_ref = self._J_over_K * a_ref
+        if self.dob_feedback:
+            i_ref += self._inv_K * T_dis
+        sat = i_ref > i_max or i_ref < -i_max
+        i_ref = i_max if i_ref > i_max else (-i_max if i_ref < -i_max else i_ref)
+        # conditional integration: no speed-integral wind-up while the current is limited
+        if self.K_iv and not (sat and (e * i_ref) > 0.0):
+            self.speed_integral += self.K_iv * self.dt * e
+        self.dob.update(i_ref if self.dob_current == "reference" else i_meas)
+        self._i_prev = i_ref
+        return i_ref
 
     def step_values(self, omega_ref: float, omega_m: float, i_a: float, i_max: float,
                     V_dc: float) -> ControlOutput:
@@ -182,7 +296,7 @@ class RobustAccelerationController:
         omega_ref : float
             Speed reference [rad/s].
         omega_m : float
-            Measured speed [rad/s].
+            Measured speed [rad/s] (``speed_source`` observer: the encoder angle [rad]).
         i_a : float
             Measured armature current [A].
         i_max : float
@@ -199,31 +313,29 @@ class RobustAccelerationController:
         ------
         InputError
             A non-finite input, ``i_max < 0`` or ``V_dc <= 0`` (named).
+        ParameterError
+            The controller has no DC machine (no current loop of its own).
         """
         _check_common(omega_ref, omega_m, i_a, i_max, V_dc)
-        T_dis = self.dob.estimate(omega_m)
-        self.T_dis = T_dis
-        e = omega_ref - omega_m
-        a_ref = self.K_v * e + self.speed_integral
-        self.accel_ref = a_ref
-        i_ref = self._J_over_K * a_ref
-        if self.dob_feedback:
-            i_ref += self._inv_K * T_dis
-        sat = i_ref > i_max or i_ref < -i_max
-        i_ref = i_max if i_ref > i_max else (-i_max if i_ref < -i_max else i_ref)
-        # conditional integration: no speed-integral wind-up while the current is limited
-        if self.K_iv and not (sat and (e * i_ref) > 0.0):
-            self.speed_integral += self.K_iv * self.dt * e
-        v_ref = self.current.step(i_ref, i_a, omega_m, V_dc)
-        self.dob.update(i_ref if self.dob_current == "reference" else i_a)
+        if self.current is None:
+            raise ParameterError("robust acceleration controller: step_values needs a DC machine's current loop; "
+                                 "use current_reference with the machine's own current control")
+        i_ref = self.current_reference(omega_ref, omega_m, i_a, i_max)
+        v_ref = self.current.step(i_ref, i_a, self.omega_fb, V_dc)
         return ControlOutput(v_ref=v_ref, i_ref=i_ref)
 
     def describe(self) -> dict[str, Any]:
         """Settings for the experiment description."""
-        return {"kind": self.kind, "dt": self.dt, "K_v": self.K_v, "K_iv": self.K_iv, "g": self.dob.g,
-                "omega_c": self.current.gains.omega_c, "Kp_i": self.current.gains.Kp_i,
-                "Ki_i": self.current.gains.Ki_i, "dob_feedback": self.dob_feedback,
-                "dob_current": self.dob_current, "J_n": self.machine.J, "K_tn": self.machine.Kt}
+        d = {"kind": self.kind, "dt": self.dt, "K_v": self.K_v, "K_iv": self.K_iv, "g": self.dob.g,
+             "omega_c": self.omega_c, "dob_feedback": self.dob_feedback,
+             "dob_current": self.dob_current, "J_n": self.model.J_n, "K_tn": self.model.K_tn,
+             "speed_source": self.speed_source}
+        if self.current is not None:
+            d.update(Kp_i=self.current.gains.Kp_i, Ki_i=self.current.gains.Ki_i)
+        o = self.speed_observer
+        if o is not None:
+            d.update(T1=o.T1, K=o.K, pole=o.pole, gamma1=o.gamma1, gamma2=o.gamma2)
+        return d
 
 
 class SelfTuningSpeedController:
@@ -240,8 +352,10 @@ class SelfTuningSpeedController:
 
     Parameters
     ----------
-    machine : DCMachineParams or MachineSpec
-        Nominal model (``J`` is the initial :math:`\\hat J`).
+    machine : DCMachineParams, PMSMParams, MachineSpec or MotionModel
+        Nominal model (:class:`MotionModel`; ``J_n`` is the initial :math:`\\hat J`); a DC
+        machine also gives the current loop of :meth:`step_values` (otherwise the caller's
+        current control is fed with :meth:`current_reference`).
     dt : float
         Control period ``T2`` [s] (Fig. 9-24: 100 us).
     K : int
@@ -253,13 +367,18 @@ class SelfTuningSpeedController:
     omega_s : float
         Speed-loop bandwidth [rad/s], default 2 pi 10.
     omega_c : float
-        Current-loop bandwidth [rad/s], default 2 pi 300.
+        Current-loop bandwidth [rad/s], default 2 pi 300 (the PMSM: the FOC's current
+        bandwidth; ``omega_s < omega_c / 2`` is required).
     pole : float
         Observer error pole per read-out (Fig. 9-24: 0.6).
     identify : bool
         False keeps the nominal inertia (the fixed-gain comparison); the identifier still runs.
     adapt_observer : bool
         The observer uses :math:`\\hat J` (default True).
+    min_excitation : float
+        The identifier's least rms acceleration change over its window [rad/s^2] for an
+        update (:class:`~drive_estimators.inertia_identifier.InertiaIdentifier`, as its square),
+        default 200 (the DC servo's; it scales with ``K_tn i / J_n``).
     J_bounds : tuple of float, optional
         ``(J_min, J_max)`` of the identifier [kg m^2]; default ``(max(J_n/10, 1.25 B_n/(2 omega_s)),
         10 J_n)``: below ``B_n/(2 omega_s)`` the pole placement has no solution (a speed jolt
@@ -272,52 +391,57 @@ class SelfTuningSpeedController:
     def __init__(self, machine, dt: float, K: int = 50, M: int = 50, angle_resolution: float = 0.0,
                  omega_s: float = 2.0 * math.pi * 10.0, omega_c: float = 2.0 * math.pi * 300.0,
                  pole: float = 0.6, identify: bool = True, adapt_observer: bool = True,
-                 J_bounds: tuple[float, float] | None = None):
+                 J_bounds: tuple[float, float] | None = None, min_excitation: float = 200.0):
         from drive_estimators.inertia_identifier import InertiaIdentifier
         from drive_estimators.instantaneous_speed_observer import InstantaneousSpeedObserver
 
-        m = _params(machine)
+        m = MotionModel.of(machine)
         where = "self-tuning speed controller"
-        self.machine = m
+        self.machine = machine.parameters if isinstance(machine, MachineSpec) else machine
+        self.model = m
         self.dt = positive_parameter(where, "dt", dt)
         self.omega_s = positive_parameter(where, "omega_s", omega_s)
         self.identify = _flag(where, "identify", identify)
         self.adapt_observer = _flag(where, "adapt_observer", adapt_observer)
-        self.observer = InstantaneousSpeedObserver(m.J, m.Kt, self.dt, K, pole, angle_resolution, B_n=m.B)
-        # the pole placement needs Kp_w = (2 J omega_s - B)/Kt > 0 (CascadeGains.design):
+        self.observer = InstantaneousSpeedObserver(m.J_n, m.K_tn, self.dt, K, pole, angle_resolution, B_n=m.B_n)
+        # the pole placement needs Kp_w = (2 J omega_s - B)/Kt > 0 (speed_pi_design):
         # below J = B/(2 omega_s) no re-design exists; the identifier's estimate is bounded
         # 25 % above that (Kp_w >= B/(4 Kt), so the set-point weight b_w stays finite)
-        J_feasible = 1.25 * m.B / (2.0 * self.omega_s)
-        lo, hi = J_bounds if J_bounds is not None else (max(m.J / 10.0, J_feasible), m.J * 10.0)
+        J_feasible = 1.25 * m.B_n / (2.0 * self.omega_s)
+        lo, hi = J_bounds if J_bounds is not None else (max(m.J_n / 10.0, J_feasible), m.J_n * 10.0)
         if self.identify and lo < J_feasible:
             raise ParameterError(f"{where} J_bounds: J_min = {lo:.4g} kg m^2 is below 1.25 B_n/(2 omega_s) = "
                                  f"{J_feasible:.4g} kg m^2, where no speed PI places the poles at -omega_s")
-        self.identifier = InertiaIdentifier(m.Kt, self.observer.T1, M, J_init=m.J, J_min=lo, J_max=hi)
-        self.current = _CurrentLoop(m, positive_parameter(where, "omega_c", omega_c), self.dt)
-        if not self.omega_s < 0.5 * self.current.gains.omega_c:
+        self.identifier = InertiaIdentifier(m.K_tn, self.observer.T1, M, J_init=m.J_n, J_min=lo, J_max=hi,
+                                            min_excitation=positive_parameter(where, "min_excitation",
+                                                                              min_excitation) ** 2)
+        self.omega_c = positive_parameter(where, "omega_c", omega_c)
+        dc = _dc_params(machine)
+        self.current = _CurrentLoop(dc, self.omega_c, self.dt) if dc is not None else None
+        if not self.omega_s < 0.5 * self.omega_c:
             raise ParameterError(f"{where} omega_s: {omega_s:g} rad/s must be < omega_c/2")
         self.speed_pi = PI(0.0, 0.0, name="speed PI")
-        self.J_used = m.J
-        self._design(m.J)
+        self.J_used = m.J_n
+        self._design(m.J_n)
         self.reset()
 
     def _design(self, J: float) -> None:
-        """Pole-placement speed PI for inertia ``J`` (CascadeGains.design, speed part)."""
-        m = dataclasses.replace(self.machine, J=J)
-        g = CascadeGains.design(m, omega_c=self.current.gains.omega_c, omega_s=self.omega_s)
+        """Pole-placement speed PI for inertia ``J`` (:func:`speed_pi_design`)."""
+        Kp_w, Ki_w, b_w = speed_pi_design(J, self.model.B_n, self.model.K_tn, self.omega_s)
         pi = self.speed_pi
-        pi.Kp, pi.Ki, pi.T_t = g.Kp_w, g.Ki_w, g.Kp_w / g.Ki_w
-        self.b_w = g.b_w
+        pi.Kp, pi.Ki, pi.T_t = Kp_w, Ki_w, Kp_w / Ki_w
+        self.b_w = b_w
         self.J_used = J
 
     def reset(self) -> None:
         """Clear the observer, the identifier, both PIs; back to the nominal inertia."""
         self.observer.reset()
-        self.observer.set_inertia(self.machine.J)
+        self.observer.set_inertia(self.model.J_n)
         self.identifier.reset()
-        self.current.reset()
+        if self.current is not None:
+            self.current.reset()
         self.speed_pi.reset()
-        self._design(self.machine.J)
+        self._design(self.model.J_n)
         self._n_sum = 0
         self._i_up = self._i_down = 0.0
         self._i_up_prev = None
@@ -348,7 +472,7 @@ class SelfTuningSpeedController:
             if self._i_up_prev is not None:
                 i_tri = (self._i_up_prev + self._i_down) / K
                 # nominal viscous friction over the same triangle (trapezoid of the two means)
-                T_B = self.machine.B * 0.5 * (self.omega_count + w_prev)
+                T_B = self.model.B_n * 0.5 * (self.omega_count + w_prev)
                 J = self.identifier.step(self.omega_count, i_tri, T_known=T_B)
                 if self.identify and J != self.J_used:
                     self._design(J)
@@ -366,7 +490,7 @@ class SelfTuningSpeedController:
 
     def step_values(self, omega_ref: float, theta_m: float, i_a: float, i_max: float,
                     V_dc: float) -> ControlOutput:
-        """One control period ``T2``.
+        """One control period ``T2`` on the DC machine (:meth:`current_reference` + current loop).
 
         Parameters
         ----------
@@ -385,9 +509,50 @@ class SelfTuningSpeedController:
         -------
         ControlOutput
             ``v_ref`` [V], ``i_ref`` [A].
+
+        Raises
+        ------
+        ParameterError
+            The controller has no DC machine (no current loop of its own).
         """
         check_finite_inputs("self-tuning speed controller", theta_m=theta_m)
         _check_common(omega_ref, 0.0, i_a, i_max, V_dc)
+        if self.current is None:
+            raise ParameterError("self-tuning speed controller: step_values needs a DC machine's current loop; "
+                                 "use current_reference with the machine's own current control")
+        i_ref = self.current_reference(omega_ref, theta_m, i_a, i_max)
+        v_ref = self.current.step(i_ref, i_a, self.omega_hat, V_dc)
+        return ControlOutput(v_ref=v_ref, i_ref=i_ref)
+
+    def current_reference(self, omega_ref: float, theta_m: float, i_meas: float, i_max: float) -> float:
+        """The torque-current reference of period ``T2`` (Fig. 9-23), machine-agnostic.
+
+        Parameters
+        ----------
+        omega_ref : float
+            Speed reference [rad/s].
+        theta_m : float
+            Encoder angle [rad] (read by the observer every ``T1``).
+        i_meas : float
+            Measured torque current [A] (DC armature current, PMSM :math:`i_q`).
+        i_max : float
+            Current limit [A], >= 0.
+
+        Returns
+        -------
+        float
+            The speed PI's output [A] in ``+-i_max``.
+
+        Raises
+        ------
+        InputError
+            A non-finite input or ``i_max < 0`` (named).
+        """
+        check_finite_inputs("self-tuning speed controller", omega_ref=omega_ref, theta_m=theta_m,
+                            i_meas=i_meas, i_max=i_max)
+        if i_max < 0.0:
+            raise InputError(f"self-tuning speed controller input i_max: must be >= 0 [A], got {i_max!r}")
+        i_a = i_meas
         obs = self.observer
         # torque current of the interval just ended: the reference held over it (9.35)
         i_tq = self._i_prev if self._i_prev is not None else i_a
@@ -412,17 +577,17 @@ class SelfTuningSpeedController:
         p_in = self.b_w * omega_ref - w
         i_ref = spi.compute_output(e, -i_max, i_max, p_input=p_in)
         spi.update(self.dt, e, i_ref, p_input=p_in)
-        v_ref = self.current.step(i_ref, i_a, w, V_dc)
         self._i_prev = i_ref
-        return ControlOutput(v_ref=v_ref, i_ref=i_ref)
+        return i_ref
 
     def describe(self) -> dict[str, Any]:
         """Settings for the experiment description."""
         o = self.observer
         return {"kind": self.kind, "dt": self.dt, "T1": o.T1, "K": o.K, "M": self.identifier.M,
                 "pole": o.pole, "gamma1": o.gamma1, "gamma2": o.gamma2, "omega_s": self.omega_s,
-                "omega_c": self.current.gains.omega_c, "identify": self.identify,
-                "adapt_observer": self.adapt_observer, "J_n": self.machine.J}
+                "omega_c": self.omega_c, "identify": self.identify,
+                "adapt_observer": self.adapt_observer, "J_n": self.model.J_n, "K_tn": self.model.K_tn,
+                "min_excitation": self.identifier.min_excitation ** 0.5}
 
 
 MOTION_CONTROLLER_KINDS = ("dob", "str")

@@ -40,15 +40,21 @@ exactly the discrete low-pass of :math:`K_{tn} I_{a,k-1} - J_n(\\omega_k - \\ome
 the backward difference of the speed pairs with the current held over the same period, so
 on the nominal model the estimate is exactly zero however the speed changes. An initial
 error decays as :math:`e^{-g t}` (the DOB's only pole).
+
+:class:`MotionModel` is the nominal mechanics all of seed 001 §9.4's cores share
+(:math:`J_n`, :math:`K_{tn}`, :math:`B_n`), of the DC machine or of the PMSM (torque current
+:math:`i_q`, :math:`k_t = 3/2\\,p\\,\\psi_{pm}`).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 from drive_core.errors import InputError, ParameterError
+from drive_core.machines import DCMachineParams, MachineSpec, PMSMParams
 
-__all__ = ["DisturbanceObserver", "check_finite_inputs", "positive_parameter"]
+__all__ = ["DisturbanceObserver", "MotionModel", "check_finite_inputs", "positive_parameter"]
 
 
 def positive_parameter(where: str, name: str, value) -> float:
@@ -67,6 +73,58 @@ def check_finite_inputs(where: str, **values) -> None:
             good = False
         if not good:
             raise InputError(f"{where} input {name}: must be a finite number, got {value!r}")
+
+
+@dataclass(frozen=True)
+class MotionModel:
+    """Nominal one-degree-of-freedom mechanics, seed 001 eq. (9.37): :math:`J_n\\dot\\omega = K_{tn} i - T_{dis}`.
+
+    Attributes
+    ----------
+    J_n : float
+        Nominal inertia [kg m^2].
+    K_tn : float
+        Nominal torque constant [N m/A] of the torque current ``i`` (DC: the armature
+        current, :math:`K_t`; PMSM: :math:`i_q`, :math:`k_t = 3/2\\,p\\,\\psi_{pm}`).
+    B_n : float
+        Nominal viscous friction [N m s/rad] (the STR's pole placement and known friction).
+    """
+
+    J_n: float
+    K_tn: float
+    B_n: float = 0.0
+
+    def __post_init__(self):
+        for name in ("J_n", "K_tn"):
+            positive_parameter("motion model", name, getattr(self, name))
+        b = self.B_n
+        if isinstance(b, bool) or not isinstance(b, (int, float)) or not (0.0 <= b < math.inf):
+            raise ParameterError(f"motion model B_n: must be finite and >= 0 N m s/rad, got {b!r}")
+
+    @classmethod
+    def of(cls, machine) -> "MotionModel":
+        """The mechanics of a DC machine (``J``, ``Kt``, ``B``) or a PMSM (``J``, ``3/2 p psi_pm``, ``B``).
+
+        Parameters
+        ----------
+        machine : MotionModel, DCMachineParams, PMSMParams or MachineSpec
+
+        Raises
+        ------
+        ParameterError
+            Another machine type (named).
+        """
+        if isinstance(machine, MotionModel):
+            return machine
+        p = machine.parameters if isinstance(machine, MachineSpec) else machine
+        if isinstance(p, DCMachineParams):
+            return cls(p.J, p.Kt, p.B)
+        if isinstance(p, PMSMParams):
+            from drive_core.pmsm_params import torque_constant
+
+            return cls(p.J, torque_constant(p), p.B)
+        kind = machine.machine if isinstance(machine, MachineSpec) else type(machine).__name__
+        raise ParameterError(f"robust motion control: needs a dc or pmsm machine, got {kind!r}")
 
 
 class DisturbanceObserver:

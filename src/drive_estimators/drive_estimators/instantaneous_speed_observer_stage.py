@@ -5,6 +5,11 @@ the encoder angle (``shaft.position``) only every ``T1 = K dt``. It takes the me
 armature current (or, with ``use_current_reference``, the controller's current reference
 of the previous period, as the seed's eq. (9.35) assumes). Output ``speed_estimate``:
 x = observed speed [rad/s], y = its disturbance estimate [N m], z = the model inertia [kg m^2].
+
+DC or PMSM (:class:`~drive_estimators.disturbance_observer.MotionModel`): on a DC machine the
+torque current is the armature current (``phase_currents.x``, ``current_reference.x``), on a
+PMSM it is :math:`i_q` of the measured phase currents at the encoder's electrical angle
+:math:`p\\theta_m` (``current_reference.y`` = :math:`i_q^*`), with :math:`k_t = 3/2\\,p\\,\\psi_{pm}`.
 """
 
 from __future__ import annotations
@@ -14,7 +19,9 @@ import math
 from drive_core.errors import InputError
 from drive_core.machines import load_machine_with_overrides
 from drive_core.stage import InputSpec, ParamSpec, Stage
+from drive_core.transforms import clarke, park
 
+from .disturbance_observer import MotionModel
 from .instantaneous_speed_observer import InstantaneousSpeedObserver
 
 
@@ -38,11 +45,20 @@ class InstantaneousSpeedObserverStage(Stage):
         super().__init__(config)
         c = self.config
         self.spec = load_machine_with_overrides(c["machine"], c["machine_overrides"])
-        p = self.spec.parameters
-        self.core = InstantaneousSpeedObserver(p.J, p.Kt, self.dt, c["K"], c["pole"],
+        m = MotionModel.of(self.spec)
+        self.pole_pairs = self.spec.parameters.p if self.spec.machine == "pmsm" else None
+        self.core = InstantaneousSpeedObserver(m.J_n, m.K_tn, self.dt, c["K"], c["pole"],
                                                2.0 * math.pi / self.spec.sensors.encoder_cpr,
-                                               B_n=p.B if c["model_friction"] else 0.0)
+                                               B_n=m.B_n if c["model_friction"] else 0.0)
         self.faults: list[str] = []
+
+    def _torque_current(self, cur: dict, theta_m: float) -> float:
+        """Measured torque current [A]: the armature current, or the PMSM's ``i_q``."""
+        if self.pole_pairs is None:
+            return cur["x"]
+        if not math.isfinite(theta_m):
+            return math.nan
+        return park(*clarke(cur["x"], cur["y"], cur["z"]), self.pole_pairs * theta_m)[1]
 
     def active_inputs(self):
         return tuple(i for i in self.INPUTS
@@ -51,11 +67,11 @@ class InstantaneousSpeedObserverStage(Stage):
     def step(self, k, t_ns, inputs):
         shaft = inputs.get("shaft")   # None: declared lost by the node
         theta = shaft["position"] if shaft is not None and shaft["position"] is not None else math.nan
-        if self.config["use_current_reference"]:
-            ref = inputs.get("current_reference")
-            i = ref["x"] if ref is not None else inputs["phase_currents"]["x"]
+        ref = inputs.get("current_reference") if self.config["use_current_reference"] else None
+        if ref is not None:
+            i = ref["x"] if self.pole_pairs is None else ref["y"]
         else:
-            i = inputs["phase_currents"]["x"]
+            i = self._torque_current(inputs["phase_currents"], theta)
         try:
             w = self.core.step(i, theta)
         except InputError as exc:

@@ -10,22 +10,17 @@ from __future__ import annotations
 import numpy as np
 
 from drive_core.machines import load_machine_with_overrides
-
-from .dc_plant import DCDrivePlant
 from drive_core.stage import ParamSpec
 
-from .plant_stage import DrivePlantStage, plant_params
+from .dc_plant import DCDrivePlant
+from .plant_stage import FLYWHEEL_PARAMS, DrivePlantStage, plant_params
 
 
 class DCPlantStage(DrivePlantStage):
     """DC motor + converter + sensors + load machine; publishes ``t_{k+1}`` after step ``k``."""
 
     PARAMS = plant_params(
-        "festo_emms_as_70",
-        ParamSpec("J_extra_profile", "", "profile (JSON) of an extra flywheel inertia [kg m^2] the load side "
-                                         "couples to the shaft (seed 001 Fig. 9-24); empty: none"),
-        ParamSpec("J_extra_coupling", "speed", "speed (synchronised flywheel, speed continuous) or momentum "
-                                               "(flywheel at rest, angular momentum conserved)"))
+        "festo_emms_as_70", *FLYWHEEL_PARAMS)
     OUTPUTS = ("clock", "phase_currents", "phase_voltages", "shaft")
 
     def __init__(self, config=None):

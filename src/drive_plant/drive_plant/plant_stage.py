@@ -13,6 +13,16 @@ from __future__ import annotations
 from drive_core.stage import InputSpec, ParamSpec, Stage
 
 
+#: the flywheel schedule of :class:`drive_plant.load_machine.FlywheelCoupling` (seed 001 Fig. 9-24),
+#: declared by the DC and PMSM plant stages
+FLYWHEEL_PARAMS = (
+    ParamSpec("J_extra_profile", "", "profile (JSON) of an extra flywheel inertia [kg m^2] the load side "
+                                     "couples to the shaft (seed 001 Fig. 9-24); empty: none"),
+    ParamSpec("J_extra_coupling", "speed", "speed (synchronised flywheel, speed continuous) or momentum "
+                                           "(flywheel at rest, angular momentum conserved)"),
+)
+
+
 def plant_params(default_machine: str, *extra: ParamSpec) -> tuple:
     """The parameters every plant stage declares, then its own."""
     return (

@@ -239,6 +239,23 @@ class PMSMMotor:
         """Total resistance in the voltage equation ``R_w + R_series`` [ohm]."""
         return self.winding_resistance(T_s) + self.R_series
 
+    @property
+    def J(self) -> float:
+        """Inertia on the shaft now [kg m^2] (the machine's ``J`` unless :meth:`set_inertia`
+        changed it)."""
+        return 1.0 / self._iJ
+
+    def set_inertia(self, J: float) -> None:
+        """Change the inertia on the shaft to ``J`` [kg m^2] from now on (state unchanged).
+
+        Used by :class:`drive_plant.load_machine.FlywheelCoupling` (seed 001 Fig. 9-24), which
+        decides what the speed does at the coupling instant; the mechanical equation
+        ``J domega_m/dt = ...`` of :meth:`derivatives` uses the new ``J`` from the next step on.
+        """
+        if isinstance(J, bool) or not isinstance(J, (int, float)) or not math.isfinite(J) or not J > 0.0:
+            raise InputError(f"pmsm.set_inertia: J must be a finite number > 0 kg m^2, got {J!r}")
+        self._iJ = 1.0 / float(J)
+
     def _flux(self, th_e):
         """Unscaled ``(psi_md, psi_mq, Psi_d, Psi_q)`` at ``th_e``."""
         c6, s6 = math.cos(6.0 * th_e), math.sin(6.0 * th_e)

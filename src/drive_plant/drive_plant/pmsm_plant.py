@@ -14,7 +14,10 @@ One call of :meth:`PMSMDrivePlant.step` is one control period ``t_k -> t_{k+1}``
    torque-controlled DC machine on the shaft): first-order lag on the limited command. The
    motor integrator takes a torque held over the period, so it is given the exact period
    mean of the exponential segment, ``T_inf + (T_L0 - T_inf) tau/dt (1 - e^{-dt/tau})``
-   (the load machine's own state is advanced exactly). Its inertia is in the machine's ``J``.
+   (the load machine's own state is advanced exactly). Its inertia is in the machine's ``J``;
+   an extra flywheel the load side couples by a schedule (``J_extra_profile``, seed 001
+   Fig. 9-24) sets the inertia of the period, ``J + J_extra(t_k)``, before the motor is
+   integrated (:class:`~drive_plant.load_machine.FlywheelCoupling`, as in the DC plant).
 3. **Motor** (:class:`~drive_plant.pmsm.PMSMMotor`): dq model with the 6th/12th flux
    harmonics, cogging, the two-node thermal model (magnet flux falls with the magnet
    temperature) and optional magnetic saturation (``extras.saturation``), RK4 substeps (default: :func:`~drive_plant.pmsm.default_substeps` at the
@@ -58,7 +61,7 @@ from drive_core.machines import MachineSpec, PMSMParams
 from drive_core.pmsm_params import PMSMExtras
 
 from .im_plant import ThreePhaseInverter, checked_command, inverse_clarke
-from .load_machine import LoadMachine
+from .load_machine import FlywheelCoupling, LoadMachine
 from .pmsm import PMSMMotor, default_substeps, inv_park
 from .sensors import CurrentADC, IncrementalEncoder
 
@@ -120,6 +123,9 @@ class PMSMTruth:
         Magnet remanence ratio ``s = 1 + alpha_pm (T_magnet - T_ref)`` [-].
     R : float
         Winding resistance at the stator temperature [ohm].
+    J : float
+        Inertia on the shaft over the next period [kg m^2] (the machine's ``J`` plus a
+        coupled flywheel, :class:`~drive_plant.load_machine.FlywheelCoupling`).
     """
 
     t_ns: int
@@ -137,6 +143,7 @@ class PMSMTruth:
     T_magnet: float
     flux_ratio: float
     R: float
+    J: float | None = None
 
 
 def _finite(value, name: str) -> float:
@@ -166,6 +173,13 @@ class PMSMDrivePlant:
         Flux harmonics, cogging, thermal data, saturation (default ``PMSMExtras()``:
         sinusoidal flux, no cogging, the default thermal model, no saturation). The rig's Grčar values are
         :func:`drive_core.pmsm_params.grcar_pmac_extras`. Temperatures start at ``T_amb``.
+    J_extra_profile : str or mapping, optional
+        Extra flywheel inertia [kg m^2] the load-machine side couples by this profile
+        (:class:`~drive_plant.load_machine.FlywheelCoupling`; seed 001 Fig. 9-24); the
+        inertia of period ``t_k -> t_{k+1}`` is ``J + J_extra(t_k)``. None or "": none.
+    J_extra_coupling : str
+        What the speed does at a coupling instant: ``"speed"`` (continuous, synchronised
+        flywheel) or ``"momentum"`` (flywheel at rest, angular momentum conserved).
 
     Raises
     ------
@@ -174,7 +188,8 @@ class PMSMDrivePlant:
     """
 
     def __init__(self, spec: MachineSpec, dt: float, seed: int = 0, substeps: int | None = None,
-                 omega0: float = 0.0, extras: PMSMExtras | None = None):
+                 omega0: float = 0.0, extras: PMSMExtras | None = None, J_extra_profile=None,
+                 J_extra_coupling: str = "speed"):
         if not isinstance(spec, MachineSpec):
             raise ParameterError(f"pmsm_plant: spec must be a MachineSpec, got {type(spec).__name__}")
         if spec.machine != "pmsm" or not isinstance(spec.parameters, PMSMParams):
@@ -202,6 +217,8 @@ class PMSMDrivePlant:
         self.seed = int(seed)
         self.rng = np.random.default_rng(self.seed)
         self.motor = PMSMMotor(self.params, extras, omega_m=omega0)
+        self.flywheel = (FlywheelCoupling(self.params.J, J_extra_profile, J_extra_coupling)
+                         if J_extra_profile not in (None, "") else None)
         self.inverter = ThreePhaseInverter(spec.converter)
         self.load = LoadMachine(spec.load)
         self.adcs = tuple(CurrentADC(spec.sensors, self.rng) for _ in range(3))
@@ -232,7 +249,8 @@ class PMSMDrivePlant:
         return PMSMTruth(self.t_ns, m.phase_currents(), (m.i_d, m.i_q), m.omega_m, m.theta_m,
                          m.theta_e, m.electromagnetic_torque(), m.cogging_torque(), self.load.T_L,
                          self._v_abc, self._blocked, m.T_s, m.T_r, m.remanence_ratio(),
-                         m.winding_resistance())
+                         m.winding_resistance(),
+                         self.flywheel.inertia_at(self.t_ns * 1e-9) if self.flywheel is not None else m.J)
 
     # ------------------------------------------------------------------- step
     def _n_substeps(self) -> int:
@@ -297,6 +315,8 @@ class PMSMDrivePlant:
         x = dt / load.tau
         T_mean = T_inf + (T_L0 - T_inf) * (-math.expm1(-x) / x)
         m = self.motor
+        if self.flywheel is not None:
+            self.flywheel.apply(m, self.t_ns * 1e-9)
         if enable:
             if self.inverter.dv_error:
                 i_abc = m.phase_currents()

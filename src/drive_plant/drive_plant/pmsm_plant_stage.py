@@ -31,6 +31,9 @@ air-gap torque ``t_e + t_c`` [N m] sampled at ``t_{k+1}`` (ideal sensor, no nois
 the given factor, so a heating run of ``N x`` the simulated time is compressed into it (the
 temperatures follow the same curve against ``speedup x t``; the electrical and mechanical
 dynamics are unchanged). Used for seed 001's hour-scale torque-constant drift (Fig. 9-6).
+
+``J_extra_profile``/``J_extra_coupling``: a flywheel coupled by a schedule, as on the DC plant
+(:class:`~drive_plant.load_machine.FlywheelCoupling`; seed 001 Fig. 9-24 on the PMSM).
 """
 
 from __future__ import annotations
@@ -44,7 +47,7 @@ from drive_core.pmsm_params import CoggingParams, FluxHarmonics, grcar_pmac_extr
 from drive_core.stage import ParamSpec
 
 from .pmsm_plant import PMSMDrivePlant
-from .plant_stage import DrivePlantStage, plant_params, three_phase_outputs
+from .plant_stage import FLYWHEEL_PARAMS, DrivePlantStage, plant_params, three_phase_outputs
 
 
 class PMSMPlantStage(DrivePlantStage):
@@ -59,6 +62,7 @@ class PMSMPlantStage(DrivePlantStage):
                                 "cogging, thermal, saturation) overlaid on the switched extras (the truth plant)"),
         ParamSpec("thermal_speedup", 1.0, "divide the heat capacities C_s, C_r by this factor (>= 1): "
                                           "accelerated heating"),
+        *FLYWHEEL_PARAMS,
     )
     OUTPUTS = ("clock", "phase_currents", "phase_voltages", "shaft",
                "temperature_stator", "temperature_rotor")
@@ -82,7 +86,8 @@ class PMSMPlantStage(DrivePlantStage):
         self.extras = extras
         self.plant = PMSMDrivePlant(self.spec, self.dt, seed=c["seed"],
                                     substeps=c["substeps"] or None, omega0=c["omega0"],
-                                    extras=extras)
+                                    extras=extras, J_extra_profile=c["J_extra_profile"] or None,
+                                    J_extra_coupling=c["J_extra_coupling"])
 
     def _outputs(self) -> dict:
         m = self.plant.measure()

@@ -33,6 +33,21 @@ def _mean(t, y, t0, t1) -> float:
     return float(np.mean(y[s]))
 
 
+def drag_torque(spec, omega: float) -> float:
+    """The plant's speed-dependent drag at ``omega`` [rad/s] > 0 [N m]: viscous ``B omega`` and
+    Coulomb ``T_c`` friction, and on the PMSM the iron-loss drag of its thermal model
+    (``k_h p + k_e p^2 omega``, magnets at the reference temperature; seed 003 eq. (19), the
+    rig's :data:`drive_core.pmsm_params.GRCAR_PMAC_EXTRAS`)."""
+    p = spec.parameters
+    T = p.B * omega + p.T_coulomb
+    if spec.machine == "pmsm":
+        from drive_core.pmsm_params import grcar_pmac_extras
+
+        th = grcar_pmac_extras().thermal
+        T += th.k_h * p.p + th.k_e * p.p ** 2 * omega
+    return T
+
+
 def _dob(scenario, rec, t, w, cfg, out):
     t0, load = cfg["t0"], cfg["load"]
     before_speed = _mean(t, w, t0 - 0.01, t0)
@@ -41,7 +56,7 @@ def _dob(scenario, rec, t, w, cfg, out):
     if rec.has("disturbance_estimate"):
         est = rec.topic("disturbance_estimate")
         plant = scenario.nodes["plant"].config
-        p = load_machine_with_overrides(plant["machine"], plant.get("machine_overrides", "")).parameters
+        spec = load_machine_with_overrides(plant["machine"], plant.get("machine_overrides", ""))
         T_before = _mean(est.t, est.torque_z, t0 - 0.05, t0)
         t_a = max(t0 + 0.03, est.t[-1] - 0.05)        # after the step's transient
         T_after = _mean(est.t, est.torque_z, t_a, est.t[-1] + 1)
@@ -49,14 +64,80 @@ def _dob(scenario, rec, t, w, cfg, out):
         w_end = _mean(t, w, t_a, t[-1] + 1)
         w_bef = _mean(t, w, t0 - 0.05, t0)
         d.update(T_dis_before=T_before, T_dis_after=T_after,
-                 friction_before=p.B * w_bef + p.T_coulomb, expected_after=load + p.B * w_end + p.T_coulomb)
+                 friction_before=drag_torque(spec, w_bef), expected_after=load + drag_torque(spec, w_end))
+        drag = "B w + T_c" + (" + iron-loss drag" if spec.machine == "pmsm" else "")
         out["lines"].append(
-            f"disturbance observer: T_dis {T_before:.3f} N m before the step (friction B w + T_c = "
+            f"disturbance observer: T_dis {T_before:.3f} N m before the step (friction {drag} = "
             f"{d['friction_before']:.3f} N m), {T_after:.3f} N m after (load + friction = "
             f"{d['expected_after']:.3f} N m)")
     out["lines"].append(f"speed {before_speed:.1f} rad/s before the step, dip {dip:.3g} rad/s below it, "
                         f"{d['speed_end']:.1f} rad/s at the end")
     out["metrics"]["dob"] = d
+
+
+def torque_current_reference(scenario, rec):
+    """``(t, i_ref)``: the controller's torque-current reference [A] (DC: ``current_reference.x``,
+    PMSM: ``i_q*`` = ``current_reference.y``)."""
+    cr = rec.topic("current_reference")
+    plant = scenario.nodes["plant"].config
+    pmsm = load_machine_with_overrides(plant["machine"], plant.get("machine_overrides", "")).machine == "pmsm"
+    return cr.t, (cr.y if pmsm else cr.x)
+
+
+def counted_speed(shaft, T: float):
+    """Speed [rad/s] counted from the recorded encoder angle over ``T`` [s], centred (the
+    reference to judge a loop's speed on a low-resolution encoder: resolution
+    ``2 pi/(cpr T)``, no lag)."""
+    dt = float(np.median(np.diff(shaft.t)))
+    n = max(1, int(round(T / dt)))
+    w = np.full(len(shaft.t), np.nan)
+    h = n // 2
+    w[h:len(w) - (n - h)] = (shaft.position[n:] - shaft.position[:-n]) / (n * dt)
+    return w
+
+
+def _motion_noise(scenario, rec, t, w, cfg, out):
+    """What the speed feedback does to a motion loop in steady state (the DOB on a
+    low-resolution encoder, on its speed or on the instantaneous observer's): in the window
+    ``window`` before the load step and ``window_after`` after it, the spread (standard
+    deviation about a linear trend) of the torque-current reference and of the estimated
+    disturbance, and of the speed counted over 10 ms (centred) from the recorded angle; and
+    the load step's dip (at ``t0``) on the speed counted over 5 ms (centred: resolution
+    ``2 pi/(cpr 5 ms)``, where the plant's 1 ms window speed is one quantum of
+    ``2 pi/(cpr 1 ms)``) below its mean over the 20 ms before the step."""
+    from drive_core.machines import load_machine_with_overrides as _load
+
+    ti, i_ref = torque_current_reference(scenario, rec)
+    shaft = rec.topic("shaft")
+    w10 = counted_speed(shaft, 0.01)
+    est = rec.topic("disturbance_estimate") if rec.has("disturbance_estimate") else None
+    rows = {}
+    for key in ("window", "window_after"):
+        a, b = cfg[key]
+        s = (ti >= a) & (ti < b)
+        sw = (shaft.t >= a) & (shaft.t < b) & np.isfinite(w10)
+        row = {"window": [a, b], "i_ref_spread": _detrended_std(ti[s], i_ref[s]),
+               "speed_spread_10ms": _detrended_std(shaft.t[sw], w10[sw]),
+               "speed_mean_10ms": float(np.mean(w10[sw]))}
+        if est is not None:
+            se = (est.t >= a) & (est.t < b)
+            row["T_dis_spread"] = _detrended_std(est.t[se], est.torque_z[se])
+        rows[key] = row
+    plant = scenario.nodes["plant"].config
+    cpr = _load(plant["machine"], plant.get("machine_overrides", "")).sensors.encoder_cpr
+    t0 = cfg["t0"]
+    w5 = counted_speed(shaft, 0.005)
+    ok = np.isfinite(w5)
+    before = float(np.mean(w5[ok & (shaft.t >= t0 - 0.02) & (shaft.t < t0)]))
+    dip = before - float(np.min(w5[ok & (shaft.t >= t0)]))
+    out["metrics"]["motion_noise"] = {"encoder_cpr": cpr, "dip_counted_5ms": dip, "speed_before_5ms": before, **rows}
+    out["lines"].append(f"load step: dip {dip:.3g} rad/s on the speed counted over 5 ms (from {before:.2f} rad/s)")
+    for key, row in rows.items():
+        out["lines"].append(
+            f"[{row['window'][0]:g}, {row['window'][1]:g}] s, {cpr} counts/rev: torque-current reference spread "
+            f"{row['i_ref_spread']:.3g} A"
+            + (f", T_dis spread {row['T_dis_spread']:.3g} N m" if "T_dis_spread" in row else "")
+            + f", speed (counted over 10 ms) {row['speed_mean_10ms']:.2f} rad/s, spread {row['speed_spread_10ms']:.3g}")
 
 
 def _detrended_std(t, y) -> float:
@@ -252,10 +333,14 @@ def _im_identification(scenario, rec, t, w, cfg, out):
 def register(analyses: dict) -> None:
     """Add this module's analyses to ``analyses`` (drive_rig.analysis._ANALYSES)."""
     analyses["dob"] = _dob
+    analyses["motion_noise"] = _motion_noise
     analyses["instantaneous_speed"] = _instantaneous_speed
     analyses["str"] = _str
     analyses["str_switch"] = _str_switch
     analyses["im_identification"] = _im_identification
+    from .speed_accuracy import register as _speed_accuracy   # seed 001 Fig. 9-16 under the IRFOC
+
+    _speed_accuracy(analyses)
 
 
 # -- the inertia switch of Fig. 9-24 on the DC motor core -----------------------------------
@@ -361,7 +446,8 @@ def plot_inertia_switch(run: dict, run_fixed: dict | None, out_png, title: str |
     return Path(out_png)
 
 
-def plot_dob_comparison(recs: dict, out_png, t_load: float = 0.15):
+def plot_dob_comparison(recs: dict, out_png, t_load: float = 0.15, title: str | None = None,
+                        xlim: tuple = (-100, 150)):
     """Speed around the load step for the recordings ``recs`` ({label: Recording}) and the
     DOB estimate of the first one that has it."""
     from pathlib import Path
@@ -388,8 +474,8 @@ def plot_dob_comparison(recs: dict, out_png, t_load: float = 0.15):
     for a in ax:
         a.grid(True, alpha=0.3)
         a.legend(fontsize=8)
-    ax[0].set_xlim(-100, 150)
-    fig.suptitle("Load step 1.5 N m at 200 rad/s: disturbance-observer feedback (seed 001 Figs. 9-19..9-21)")
+    ax[0].set_xlim(*xlim)
+    fig.suptitle(title or "Load step 1.5 N m at 200 rad/s: disturbance-observer feedback (seed 001 Figs. 9-19..9-21)")
     fig.tight_layout()
     fig.savefig(Path(out_png), dpi=80)
     plt.close(fig)
@@ -442,7 +528,8 @@ def iso_core_run(K: int = 10, cpr: int = 1024, duration: float = 0.5, v_a: float
     return out
 
 
-def plot_instantaneous_speed(rec, out_png, K: int, window=(0.15, 0.19), core: dict | None = None):
+def plot_instantaneous_speed(rec, out_png, K: int, window=(0.15, 0.19), core: dict | None = None,
+                             title: str | None = None, subtitle: str | None = None):
     """Observer speed every T2 against counting over T2 and over T1: (top) from the
     recording of the ``instantaneous_speed`` scenario, (bottom, with ``core``) the core run of
     :func:`iso_core_run` with the true speed."""
@@ -469,7 +556,8 @@ def plot_instantaneous_speed(rec, out_png, K: int, window=(0.15, 0.19), core: di
     ax.plot(est.t[se] * 1e3, est.x[se], color="tab:blue", lw=1.5, label="instantaneous speed observer, every T2")
     mid = float(np.nanmean(c1[s]))
     ax.set_ylim(mid - 40, mid + 40)
-    ax.set_title("rig recording (instantaneous_speed scenario, speed loop on the 1 ms encoder speed)", fontsize=9)
+    ax.set_title(subtitle or "rig recording (instantaneous_speed scenario, speed loop on the 1 ms encoder speed)",
+                 fontsize=9)
     if core:
         ax2 = axes[1, 0]
         t = core["t"]
@@ -486,11 +574,134 @@ def plot_instantaneous_speed(rec, out_png, K: int, window=(0.15, 0.19), core: di
         a.set_ylabel("speed [rad/s]")
         a.grid(True, alpha=0.3)
         a.legend(fontsize=8, loc="upper right")
-    fig.suptitle("Low-resolution encoder (1024 counts/rev): observer (9.41)-(9.47) vs plain counting")
+    fig.suptitle(title or "Low-resolution encoder (1024 counts/rev): observer (9.41)-(9.47) vs plain counting")
     fig.tight_layout()
     fig.savefig(Path(out_png), dpi=80)
     plt.close(fig)
     return Path(out_png)
+
+
+def plot_observer_tradeoff(points: list, traces: dict, out_png, t_load: float = 0.25):
+    """The DOB on the observer's speed against the DOB on the encoder's (a low-resolution encoder):
+    (left) the load step's dip against the steady torque-current noise of each run in
+    ``points`` (dicts with ``label``, ``source``, ``g``, ``K``, ``dip``, ``noise``); (right)
+    ``i_q*`` and the 5 ms counted speed of the recordings ``traces`` ({label: (scenario, Recording)})."""
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax, bx, cx) = plt.subplots(1, 3, figsize=(14, 4.2))
+    for src, mk in (("encoder", "s-"), ("observer", "o-")):
+        for K in sorted({p["K"] for p in points if p["source"] == src}):
+            ps = sorted((p for p in points if p["source"] == src and p["K"] == K), key=lambda p: p["g"])
+            lab = "encoder 1 ms window speed" if src == "encoder" else f"observer speed, T1 = {K * 0.1:g} ms"
+            ax.plot([p["noise"] for p in ps], [p["dip"] for p in ps], mk, label=lab)
+            for p in ps:
+                ax.annotate(f"g={p['g']:.0f}", (p["noise"], p["dip"]), fontsize=6, xytext=(3, 3),
+                            textcoords="offset points")
+    ax.set_xlabel("torque-current reference spread in steady state [A]")
+    ax.set_ylabel("load-step dip (speed counted over 5 ms) [rad/s]")
+    ax.set_title("dip against torque noise (lower left is better)", fontsize=9)
+    for label, (sc, rec) in traces.items():
+        ti, i_ref = torque_current_reference(sc, rec)
+        s = (ti >= t_load - 0.05) & (ti < t_load + 0.1)
+        bx.plot((ti[s] - t_load) * 1e3, i_ref[s], lw=0.7, label=label)
+        sh = rec.topic("shaft")
+        w5 = counted_speed(sh, 0.005)
+        s = (sh.t >= t_load - 0.05) & (sh.t < t_load + 0.1)
+        cx.plot((sh.t[s] - t_load) * 1e3, w5[s], lw=1, label=label)
+    bx.set_ylabel("i_q* [A]")
+    cx.set_ylabel("speed counted over 5 ms [rad/s]")
+    for a in (bx, cx):
+        a.set_xlabel("time after the load step [ms]")
+    for a in (ax, bx, cx):
+        a.grid(True, alpha=0.3)
+        a.legend(fontsize=7)
+    fig.suptitle("PMSM, 1024 counts/rev: DOB acceleration control on the instantaneous speed observer's speed "
+                 "vs the encoder's (seed 001 §9.4.2)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(Path(out_png), dpi=80)
+    plt.close(fig)
+    return Path(out_png)
+
+
+_G30 = 2.0 * np.pi * 30.0   # the DOB cut-off of pmsm_dob_observer_speed [rad/s]
+
+
+def observer_tradeoff_runs(tmp, encoder_g=(20.0, 60.0, _G30, 377.0),
+                           observer=((20, 60.0), (20, _G30), (20, 377.0), (50, _G30), (50, 754.0))) -> list:
+    """Composed ``pmsm_dob_observer_speed`` runs: the encoder's speed at the cut-offs ``encoder_g``
+    [rad/s] and the observer's at the ``(K, g)`` pairs; their dip [rad/s] (speed counted over
+    5 ms) and steady torque-current noise [A] (analysis ``motion_noise``)."""
+    from . import scenarios
+    from .analysis import analyse
+    from .experiment import run_composed
+
+    points = []
+    cases = [("encoder", 10, g) for g in encoder_g] + [("observer", K, g) for K, g in observer]
+    for src, K, g in cases:
+        sc = scenarios.make("pmsm_dob_observer_speed", speed_source=src, K=K, g=float(g))
+        bag = tmp / f"pmsm_dob_observer_speed-{src}-{K}-{g:.0f}"
+        run_composed(sc, bag)
+        m = analyse(sc, bag)["metrics"]["motion_noise"]
+        points.append({"source": src, "K": K, "g": float(g), "dip": m["dip_counted_5ms"],
+                       "noise": m["window"]["i_ref_spread"], "scenario": sc, "bag": bag,
+                       "T_dis_noise": m["window"].get("T_dis_spread")})
+    return points
+
+
+def write_pmsm_figures(out_dir) -> list:
+    """Run the PMSM motion experiments composed and write their figures into ``out_dir``."""
+    import math
+    import tempfile
+    from pathlib import Path
+
+    from . import scenarios
+    from .bagio import read_bag
+    from .experiment import run_composed
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix="motion_pmsm_figures_"))
+    recs = {}
+    for label, params in (("acceleration control with DOB feedback", {}),
+                          ("the same loop without DOB feedback", {"dob_feedback": False}),
+                          ("FOC PI cascade (the same speed bandwidth)", {"controller": "foc"})):
+        bag = tmp / f"pmsm_dob_load_step-{len(recs)}"
+        run_composed(scenarios.make("pmsm_dob_load_step", **params), bag)
+        recs[label] = read_bag(bag)
+    sc_iso = scenarios.make("pmsm_instantaneous_speed")
+    run_composed(sc_iso, tmp / "pmsm_iso")
+    files = [plot_dob_comparison(recs, out_dir / "motion_pmsm_dob_load_step.png",
+                                 t_load=scenarios.parameters("pmsm_dob_load_step")["t_load"],
+                                 title="PMSM (grcar_pmac), load step 5 N m at 100 rad/s over the FOC's current loop: "
+                                       "DOB feedback (seed 001 Figs. 9-19..9-21)"),
+             plot_instantaneous_speed(read_bag(tmp / "pmsm_iso"), out_dir / "motion_pmsm_instantaneous_speed.png",
+                                      K=scenarios.parameters("pmsm_instantaneous_speed")["K"],
+                                      window=(0.15, 0.19),
+                                      title="PMSM, 1024 counts/rev: observer (9.41)-(9.47) vs plain counting",
+                                      subtitle="rig recording (pmsm_instantaneous_speed, FOC on the 1 ms encoder speed)")]
+    runs = []
+    for identify in (True, False):
+        sc = scenarios.make("pmsm_str_inertia_switch", identify=identify)
+        bag = tmp / f"pmsm_str_inertia_switch-{identify}"
+        run_composed(sc, bag)
+        runs.append(recording_switch_run(sc, read_bag(bag)))
+    files.append(plot_inertia_switch(runs[0], runs[1], out_dir / "motion_pmsm_inertia_switch.png",
+                                     title="PMSM: inertia identification and STR over the FOC's current loop, "
+                                           "J_n -> 3 J_n -> J_n (seed 001 Fig. 9-24; pmsm_str_inertia_switch)"))
+    points = observer_tradeoff_runs(tmp)
+    pick = {"encoder speed, g = 60 rad/s": ("encoder", 10, 60.0),
+            f"observer speed (T1 = 2 ms), g = {2 * math.pi * 30:.0f} rad/s": ("observer", 20, 2 * math.pi * 30)}
+    traces = {}
+    for label, key in pick.items():
+        p = next(q for q in points if (q["source"], q["K"]) == key[:2] and abs(q["g"] - key[2]) < 1e-9)
+        traces[label] = (p["scenario"], read_bag(p["bag"]))
+    files.append(plot_observer_tradeoff(points, traces, out_dir / "motion_pmsm_dob_observer.png"))
+    return files
 
 
 def write_figures(out_dir) -> list:
@@ -538,8 +749,10 @@ def _switch_recordings(tmp) -> tuple:
     return runs[0], runs[1]
 
 
-if __name__ == "__main__":   # python -m drive_rig.motion_analysis OUT_DIR
+if __name__ == "__main__":   # python -m drive_rig.motion_analysis OUT_DIR [dc|pmsm]
     import sys
 
-    for f in write_figures(sys.argv[1] if len(sys.argv) > 1 else "."):
+    out = sys.argv[1] if len(sys.argv) > 1 else "."
+    which = sys.argv[2] if len(sys.argv) > 2 else "dc"
+    for f in (write_pmsm_figures(out) if which == "pmsm" else write_figures(out)):
         print(f)

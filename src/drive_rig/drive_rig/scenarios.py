@@ -1095,3 +1095,8 @@ def pmsm_sensorless_speed_step(speed: float = 100.0, t_ramp: float = 0.3, speed_
                     duration=duration, nodes=nodes, parameters=args,
                     analysis={"pmsm_sensorless": {"t_ramp_end": 0.05 + t_ramp, "t_step": t_step,
                                                   "t_load": t_load, "estimators": [f"sensorless_{estimator}"]}})
+
+
+# seed 001 §9.4 motion control on the PMSM and the IRFOC's speed accuracy (Fig. 9-16) (issue 6)
+# register their scenarios here, in the one registry
+from . import motion_scenarios, speed_accuracy  # noqa: E402,F401
