@@ -506,8 +506,8 @@ def pid_closed_loop_tf(machine: DCMachineParams, gains: PIDGains):
 
     Plant :math:`G = K_t / (J L s^2 + (J R + B L) s + (B R + K_e K_t))` (seed 002, eq. (3)),
     controller :math:`C = K_p + K_i/s + K_d s/(T_f s + 1)`. With the derivative on the error
-    :math:`\Omega/\Omega^* = CG/(1 + CG)`; with the derivative on the measurement the
-    reference only goes through the PI part: :math:`\Omega/\Omega^* = C_{PI}G/(1 + CG)`
+    :math:`\\Omega/\\Omega^* = CG/(1 + CG)`; with the derivative on the measurement the
+    reference only goes through the PI part: :math:`\\Omega/\\Omega^* = C_{PI}G/(1 + CG)`
     (same poles, fewer zeros). Linear: no voltage limit, no Coulomb friction.
 
     Parameters

@@ -61,9 +61,9 @@ off): the current part of each axis flux saturates with its own current,
 
 .. math::
 
-    L_{d,inc}(i_d)\,\dot i_d &= u_d - R i_d + \omega_e F_q(i_q) - e_d, \quad
-    L_{q,inc}(i_q)\,\dot i_q = u_q - R i_q - \omega_e F_d(i_d) - e_q, \\
-    t_e &= \tfrac32 p\,(\Psi_d i_d + \Psi_q i_q + F_d(i_d) i_q - F_q(i_q) i_d)
+    L_{d,inc}(i_d)\\,\\dot i_d &= u_d - R i_d + \\omega_e F_q(i_q) - e_d, \\quad
+    L_{q,inc}(i_q)\\,\\dot i_q = u_q - R i_q - \\omega_e F_d(i_d) - e_q, \\
+    t_e &= \\tfrac32 p\\,(\\Psi_d i_d + \\Psi_q i_q + F_d(i_d) i_q - F_q(i_q) i_d)
 
 and the power balance above holds exactly with the magnetic energy
 ``W_mag = 3/2 sum_x int_0^{i_x} i dF_x = 3/4 sum_x L_x0 i_sat,x^2 ln(1 + (i_x/i_sat,x)^2)``
