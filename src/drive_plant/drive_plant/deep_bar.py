@@ -75,7 +75,7 @@ import numpy as np
 from drive_core.errors import InputError, ParameterError
 from drive_core.im_params import MU0, BoucherotBar, DeepBarRotorParams, LadderParams
 
-from .im_kernels import ladder_bar
+from .im_kernels import deep_bar_parameters, deep_bar_rotor, ladder_bar
 
 #: seed 000 weights of eq. (4)
 CR, CL, PRL = 2.0, 2.5, 100.0
@@ -363,8 +363,9 @@ class DeepBarRotor:
     ``Rr(f, theta) = Rr_ref [ (1 - share_R) k_theta + share_R R_lad(f, theta) / R_lad(0, T_ref) ]``
     and ``Llr(f, theta) = Llr_ref [ (1 - share_L) + share_L L_lad(f, theta) / L_lad(0) ]``,
     ``k_theta = 1 + alpha (theta - T_ref)`` (see :class:`~drive_core.im_params.DeepBarRotorParams`).
-    The ladder is evaluated by the compiled :func:`drive_plant.im_kernels.ladder_bar`, for the
-    plant's per-step update and the deep-bar estimator.
+    The mapping is the compiled :func:`drive_plant.im_kernels.deep_bar_rotor` (the ladder
+    :func:`~drive_plant.im_kernels.ladder_bar`), the one implementation the plant's per-period
+    update and the deep-bar estimator call too; this class validates the inputs.
 
     Parameters
     ----------
@@ -403,6 +404,8 @@ class DeepBarRotor:
         self._L_arr = np.array(self._L, dtype=float)
         R0, L0 = self._bar(0.0, 1.0)
         self._R0, self._L0 = R0, L0
+        #: the compiled mapping's parameter vector (:data:`drive_plant.im_kernels.DEEP_BAR_FIELDS`)
+        self.dbp = deep_bar_parameters(self)
 
     def _bar(self, f: float, kt: float) -> tuple[float, float]:
         """Ladder ``(R, L)`` per unit length at ``f`` [Hz] with resistances scaled by ``kt``
@@ -421,12 +424,7 @@ class DeepBarRotor:
         kt = 1.0 + self.alpha * (theta - self.T_ref)
         if not kt > 0.0 or not math.isfinite(kt):
             raise InputError(f"DeepBarRotor: rotor temperature {theta_r!r} degC is not physical")
-        k_lad = 1.0 + self.alpha * (self._T_lad - self.T_ref)   # ladder values are at T_lad
-        Rb, Lb = self._bar(f_slip, kt / k_lad)
-        sR, sL = self.rotor.share_R, self.rotor.share_L
-        Rr = self.Rr_ref * ((1.0 - sR) * kt + sR * Rb * k_lad / self._R0)
-        Llr = self.Llr_ref * ((1.0 - sL) + sL * Lb / self._L0)
-        return Rr, Llr
+        return deep_bar_rotor(float(f_slip), float(theta), self.dbp, self._R_arr, self._L_arr)
 
 
 def rotor_parameters(f_slip: float, theta_r: float, Rr_ref: float, Llr_ref: float,

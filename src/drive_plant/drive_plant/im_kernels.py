@@ -10,9 +10,10 @@ The one implementation of
 * the deep-bar rotor's ladder (seed 000 Fig. 3, the three-section ladder of
   :mod:`drive_plant.deep_bar`) -- :func:`ladder_bar`, called by
   :class:`drive_plant.deep_bar.DeepBarRotor` (the plant's per-period update and the
-  estimator's deep-bar model), and the rotor mapping around it (:func:`deep_bar_rotor`);
-* the two-node thermal network's exact step (seed 000 eq. (2), :func:`thermal_step`, the
-  arithmetic of :meth:`drive_plant.thermal.ThermalNetwork.step`) and the loss-equivalent
+  estimator's deep-bar model), and the rotor mapping around it (:func:`deep_bar_rotor`,
+  called by :meth:`drive_plant.deep_bar.DeepBarRotor.__call__`);
+* the two-node thermal network's exact step (seed 000 eq. (2), :func:`thermal_step`,
+  called by :meth:`drive_plant.thermal.ThermalNetwork.step`) and the loss-equivalent
   frequency (:func:`equivalent_frequency`), for the plant and the thermal estimator;
 * the plant's whole control period (:func:`im_plant_period`: inverter limit and dead time,
   gate blocking, load machine, motor, thermal bookkeeping, parameters of the next period,
@@ -283,8 +284,13 @@ def equivalent_frequency(kH, kF, P):
 
 @jit
 def expm2(a11, a12, a21, a22, h):
-    """``exp(A h)`` of a real 2x2 matrix in closed form (:func:`drive_plant.thermal._expm2`,
-    which documents it)."""
+    """``exp(A h)`` of a real 2x2 matrix in closed form (real or complex eigenvalues).
+
+    Distinct real eigenvalues ``l1 < l2`` (the thermal case, ``q h >= 1``): Sylvester's
+    formula ``(e^{l2 h}(A - l1) - e^{l1 h}(A - l2)) / (l2 - l1)``, which cannot overflow for a
+    stable network and any ``h``; otherwise ``e^{m h} (cosh(q h) + sinh(q h)/q (A - m))``
+    (``m`` half the trace, ``q^2 = m^2 - det A``).
+    """
     m = 0.5 * (a11 + a22)
     disc = m * m - (a11 * a22 - a12 * a21)
     if disc >= 0.0:
@@ -310,8 +316,9 @@ def expm2(a11, a12, a21, a22, h):
 @jit
 def thermal_step(theta_s, theta_r, h, is_sq, ir_sq, omega_s, omega_r, omega_m, theta_a, tq):
     """Exact step ``h`` [s] of the two-node network, seed 000 eq. (2), inputs held
-    (:meth:`drive_plant.thermal.ThermalNetwork.step`, same arithmetic): returns the new
-    ``(theta_s, theta_r)`` [degC]; NaN for a singular network (the class raises)."""
+    (called by :meth:`drive_plant.thermal.ThermalNetwork.step`, which validates the inputs):
+    returns the new ``(theta_s, theta_r)`` [degC]; NaN for a singular network (the class
+    raises)."""
     w = abs(omega_m)
     Gs = tq[4] * (1.0 + tq[7] * w)
     Gr = tq[5] * (1.0 + tq[8] * w)
@@ -354,8 +361,8 @@ def deep_bar_parameters(rotor) -> np.ndarray:
 def deep_bar_rotor(f_slip, theta, dbp, R, L):
     """``(Rr [ohm], Llr [H])`` of the deep-bar rotor at the slip frequency ``f_slip`` [Hz]
     and rotor temperature ``theta`` [degC] (seed 000 §III.B, the fitted ladder of Fig. 3
-    with the aluminium law; :meth:`drive_plant.deep_bar.DeepBarRotor.__call__`, same
-    arithmetic)."""
+    with the aluminium law; called by :meth:`drive_plant.deep_bar.DeepBarRotor.__call__`,
+    which validates the inputs)."""
     alpha, T_ref = dbp[2], dbp[3]
     kt = 1.0 + alpha * (theta - T_ref)
     k_lad = 1.0 + alpha * (dbp[4] - T_ref)

@@ -13,7 +13,7 @@ One call of :meth:`IMDrivePlant.step` is one control period ``t_k -> t_{k+1}`` (
    gives ``omega_slip = omega_psi - p omega_m = -Rr (psi_r x i_r) / |psi_r|^2``. At the
    ``t_0`` standstill, where ``|psi_r| ~ 0`` and the slip frequency is undefined, the
    previous value is held (initially 0 Hz: the DC values).
-2. **Inverter** (:class:`ThreePhaseInverter`, average model over the period, two-level VSI
+2. **Inverter** (:class:`~drive_plant.three_phase_plant.ThreePhaseInverter`, average model over the period, two-level VSI
    on the DC link ``V_dc``). The zero-sequence part of ``(va*, vb*, vc*)`` is removed, since
    the star machine has an isolated neutral and the inverter's common mode is free. The
    remaining space vector is limited, at constant angle, to what the two-level bridge can
@@ -78,112 +78,34 @@ import numpy as np
 
 from drive_core.errors import InputError, ParameterError
 from drive_core.im_params import DeepBarRotorParams, LadderParams, ThermalParams
-from drive_core.machines import ConverterParams, InductionMachineParams, MachineSpec
+from drive_core.machines import InductionMachineParams, MachineSpec
 from drive_core.transforms import clarke, inverse_clarke  # noqa: F401 - re-exported
 
 from . import im_kernels as imk
 from .deep_bar import DeepBarRotor
 from .induction_motor import InductionMotor, default_substeps
-from .load_machine import LoadMachine
-from .sensors import _NOISE_BLOCK, CurrentADC, IncrementalEncoder
+from .sensors import _NOISE_BLOCK
 from .thermal import ThermalNetwork, resistance
+# re-exported: the inverter and the command check were defined here first
+from .three_phase_plant import (ThreePhaseDrivePlant, ThreePhaseInverter,  # noqa: F401
+                                ThreePhaseMeasurement, checked_command)
 
-SQRT3 = math.sqrt(3.0)
 #: below this rotor-flux magnitude [V s] the slip frequency is undefined (previous value held)
 _PSI_MIN = 1.0e-3
 
 
-class ThreePhaseInverter:
-    """Average model of a two-level three-phase voltage-source inverter (module docstring).
-
-    Parameters
-    ----------
-    params : ConverterParams
-        ``V_dc`` [V], ``f_pwm`` [Hz], ``dead_time`` [s], ``V_device`` [V].
-    overmodulation : bool
-        False (default): the average vector is limited to the linear range, the circle
-        ``V_dc/sqrt(3)``. True: to the hexagon, every line-to-line voltage within ``+-V_dc``
-        (SVPWM with overmodulation; the period average is exact, a rotating vector beyond
-        the circle gets low-order harmonics).
-
-    Attributes
-    ----------
-    V_dc : float
-        DC-link voltage [V].
-    v_max : float
-        Linear-range limit of the space-vector magnitude, ``V_dc / sqrt(3)`` [V] (the
-        smallest radius of the hexagon).
-    dv_error : float
-        Per-leg voltage error magnitude ``t_d f_pwm V_dc + V_device`` [V].
-    """
-
-    def __init__(self, params: ConverterParams, overmodulation: bool = False):
-        if not isinstance(params, ConverterParams):
-            raise ParameterError(f"inverter: expected ConverterParams, got {type(params).__name__}")
-        self.params = params
-        self.overmodulation = bool(overmodulation)
-        self.V_dc = params.V_dc
-        self.v_max = params.V_dc / SQRT3
-        self.dv_error = params.dead_time * params.f_pwm * params.V_dc + params.V_device
-        if self.dv_error >= self.v_max:
-            raise ParameterError(
-                f"converter.dead_time: voltage error t_d f_pwm V_dc + V_device = {self.dv_error:g} V "
-                f"must be below V_dc/sqrt(3) = {self.v_max:g} V")
-
-    def _limit(self, va: float, vb: float) -> tuple[float, float]:
-        """The hexagon or circle limit (compiled: :func:`drive_plant.im_kernels.inverter_limit`)."""
-        return imk.inverter_limit(float(va), float(vb), self.V_dc, self.overmodulation, self.v_max)
-
-    def applied_vector(self, v_abc_ref, i_abc=(0.0, 0.0, 0.0)) -> tuple[float, float]:
-        """Average stator voltage space vector ``(v_alpha, v_beta)`` [V] over a period.
-
-        Parameters
-        ----------
-        v_abc_ref : (float, float, float)
-            Phase-to-neutral references ``va*, vb*, vc*`` [V] (finite).
-        i_abc : (float, float, float)
-            Phase currents at the start of the period [A] (signs of the dead-time error).
-        """
-        va, vb = self._limit(*clarke(*v_abc_ref))
-        if self.dv_error:
-            e = self.dv_error
-            ea, eb, ec = (-e if i > 0.0 else (e if i < 0.0 else 0.0) for i in i_abc)
-            da, db = clarke(ea, eb, ec)
-            va, vb = self._limit(va + da, vb + db)
-        return va, vb
-
-    def applied_voltage(self, v_abc_ref, i_abc=(0.0, 0.0, 0.0)) -> tuple[float, float, float]:
-        """Average applied phase-to-neutral voltages ``(va, vb, vc)`` [V] (sum 0)."""
-        return inverse_clarke(*self.applied_vector(v_abc_ref, i_abc))
-
-
 @dataclass(frozen=True)
-class IMMeasurement:
-    """What the drive's sensors report at ``t_ns``.
+class IMMeasurement(ThreePhaseMeasurement):
+    """What the drive's sensors report at ``t_ns``
+    (:class:`~drive_plant.three_phase_plant.ThreePhaseMeasurement`: ``t_ns, i_abc, v_abc,
+    theta_m, omega_m, T_stator``) and the rotor temperature.
 
     Attributes
     ----------
-    t_ns : int
-        Time of the sample [ns].
-    i_abc : (float, float, float)
-        Measured phase currents ``ia, ib, ic`` [A] (three ADCs).
-    v_abc : (float, float, float)
-        Phase-to-neutral voltages actually applied, average over the previous period [V]
-        (the open-circuit EMF with the gates blocked; zeros at ``t_0``).
-    theta_m : float
-        Measured mechanical angle [rad], encoder-quantised, unwrapped.
-    omega_m : float
-        Measured speed [rad/s] (encoder, sliding window).
-    T_stator, T_rotor : float
-        Stator and rotor temperatures [degC].
+    T_rotor : float
+        Rotor (cage) temperature [degC].
     """
 
-    t_ns: int
-    i_abc: tuple
-    v_abc: tuple
-    theta_m: float
-    omega_m: float
-    T_stator: float
     T_rotor: float
 
 
@@ -233,56 +155,7 @@ class IMTruth:
     f_slip: float
 
 
-def _number(value, name: str) -> float:
-    if isinstance(value, bool):
-        raise InputError(f"{name}: must be a number, got {value!r}")
-    try:
-        return float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name}: must be a number, got {value!r}") from None
-
-
-def checked_command(who: str, v_abc_ref, T_load_cmd, enable, t_ns: int, T_prev: float):
-    """A three-phase plant's period command, checked: ``(v_abc, T_load, enable, message)``.
-
-    ``v_abc_ref`` must be three numbers and ``T_load_cmd`` a number (else
-    :class:`InputError` naming ``who``); a non-finite one is refused: the gates are blocked
-    for this period, a non-finite load command is replaced by ``T_prev`` (the load machine
-    keeps its previous command) and ``message`` names what was refused (else None).
-    """
-    try:
-        n_ref = len(v_abc_ref)
-    except TypeError:
-        raise InputError(f"{who}: v_abc_ref must be three numbers, got {v_abc_ref!r}") from None
-    if n_ref != 3:
-        raise InputError(f"{who}: v_abc_ref must be three numbers, got {v_abc_ref!r}")
-    v = tuple(_number(x, f"{who}: v_abc_ref[{i}]") for i, x in enumerate(v_abc_ref))
-    T = _number(T_load_cmd, f"{who}: T_load_cmd")
-    enable = bool(enable)
-    message = None
-    v_ok = all(math.isfinite(x) for x in v)
-    if not (v_ok and math.isfinite(T)):
-        refused = []
-        if not v_ok:
-            refused.append(f"v_abc_ref = {v!r} V")
-        if not math.isfinite(T):
-            refused.append(f"T_load_cmd = {T!r} N m")
-        message = (f"refused non-finite {' and '.join(refused)} at t = {t_ns} ns: "
-                   f"gates blocked for this period (zero torque), command not applied")
-        enable = False
-        if not math.isfinite(T):
-            T = T_prev
-    return v, T, enable, message
-
-
-def _finite(value, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-            or not math.isfinite(value):
-        raise ParameterError(f"im_plant: {name} must be a finite number, got {value!r}")
-    return float(value)
-
-
-class IMDrivePlant:
+class IMDrivePlant(ThreePhaseDrivePlant):
     """Composed induction-motor drive plant (truth model) stepping one control period at a time.
 
     Parameters
@@ -323,31 +196,23 @@ class IMDrivePlant:
         For a non-induction spec or bad numbers.
     """
 
+    who = "im_plant"
+    machine = "induction"
+    params_type = InductionMachineParams
+    Measurement = IMMeasurement
+
     def __init__(self, spec: MachineSpec, dt: float, seed: int = 0, substeps: int | None = None,
                  omega0: float = 0.0, thermal: bool = True, deep_bar: bool = True,
                  ambient: float = 20.0, thermal_period: float = 0.1,
                  thermal_params: ThermalParams | None = None, ladder: LadderParams | None = None,
                  rotor_params: DeepBarRotorParams | None = None, overmodulation: bool = True):
-        if not isinstance(spec, MachineSpec):
-            raise ParameterError(f"im_plant: spec must be a MachineSpec, got {type(spec).__name__}")
-        if spec.machine != "induction" or not isinstance(spec.parameters, InductionMachineParams):
-            raise ParameterError(f"im_plant: needs an 'induction' machine, got {spec.machine!r}")
-        if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not math.isfinite(dt) or not dt > 0:
-            raise ParameterError(f"im_plant: dt must be a finite number > 0 s, got {dt!r}")
-        dt_ns = round(dt * 1e9)
-        if dt_ns < 1:
-            raise ParameterError(f"im_plant: dt must be at least 1 ns, got {dt!r} s")
-        P = spec.parameters
-        if substeps is None:
-            substeps = default_substeps(P, dt_ns * 1e-9)
-        elif (isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer))
-              or substeps < 1):
-            raise ParameterError(f"im_plant: substeps must be an integer >= 1, got {substeps!r}")
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-            raise ParameterError(f"im_plant: seed must be a non-negative integer, got {seed!r}")
-        omega0 = _finite(omega0, "omega0")
-        ambient = _finite(ambient, "ambient")
-        thermal_period = _finite(thermal_period, "thermal_period")
+        super().__init__(spec, dt, seed, substeps, overmodulation)
+        P = self.params
+        if self.substeps is None:
+            self.substeps = int(default_substeps(P, self.dt))
+        omega0 = self._finite(omega0, "omega0")
+        ambient = self._finite(ambient, "ambient")
+        thermal_period = self._finite(thermal_period, "thermal_period")
         if not thermal_period > 0:
             raise ParameterError(f"im_plant: thermal_period must be > 0 s, got {thermal_period!r}")
         if thermal_params is None:
@@ -358,25 +223,13 @@ class IMDrivePlant:
         # the resistances of the machine file are given at its T_ref
         thermal_params = thermal_params.replace(T_ref=P.T_ref, T_ambient=ambient)
 
-        self.spec = spec
-        self.params = P
-        self.dt_ns = int(dt_ns)
-        self.dt = self.dt_ns * 1e-9
-        self.substeps = int(substeps)
-        self.seed = int(seed)
         self.use_thermal = bool(thermal)
         self.use_deep_bar = bool(deep_bar)
         self.ambient = ambient
-        self.rng = np.random.default_rng(self.seed)
         self.motor = InductionMotor(P, omega_m=omega0)
-        self.inverter = ThreePhaseInverter(spec.converter, overmodulation=overmodulation)
-        self.load = LoadMachine(spec.load)
         self.thermal = ThermalNetwork(thermal_params, P.Rs, P.Rr)
         self.deep_bar = DeepBarRotor(P.Rr, P.Llr, ladder, rotor_params,
                                      alpha=thermal_params.alpha_r, T_ref=P.T_ref)
-        # three phase-current channels drawing from the one generator, in the order a, b, c
-        self.adcs = tuple(CurrentADC(spec.sensors, self.rng) for _ in range(3))
-        self.encoder = IncrementalEncoder(spec.sensors, self.dt)
         self.thermal_steps = max(1, round(thermal_period / self.dt))
         self.thermal_period = self.thermal_steps * self.dt
         self._p = float(P.p)
@@ -389,12 +242,8 @@ class IMDrivePlant:
                             self.load.T_max, self.load.tau, float(self.thermal_steps),
                             1.0 if self.use_thermal else 0.0, 1.0 if self.use_deep_bar else 0.0,
                             ambient, _PSI_MIN])
-        self.tq = imk.thermal_parameters(thermal_params, P.Rs, P.Rr)
-        self.dbp = imk.deep_bar_parameters(self.deep_bar)
-        self._k = 0
-        self.t_ns = 0
-        self._v_abc = (0.0, 0.0, 0.0)
-        self._blocked = False
+        self.tq = self.thermal.tq
+        self.dbp = self.deep_bar.dbp
         self._f_slip = 0.0
         self._w_slip = 0.0
         self._reset_thermal_sums()
@@ -498,10 +347,9 @@ class IMDrivePlant:
         return imk.equivalent_frequency(float(kH), float(kF), float(P))
 
     # ---------------------------------------------------------------- outputs
-    def measure(self) -> IMMeasurement:
-        """The sensor samples at ``t_ns`` (the same values however often called)."""
-        return IMMeasurement(self.t_ns, self._i_meas, self._v_abc, self._theta_meas,
-                             self._omega_meas, self.T_stator, self.T_rotor)
+    def temperatures(self) -> tuple[float, float]:
+        """``(T_stator, T_rotor)`` [degC] (true, reported with the samples)."""
+        return self.T_stator, self.T_rotor
 
     def truth(self) -> IMTruth:
         """The true state at ``t_ns``."""
@@ -549,8 +397,7 @@ class IMDrivePlant:
             If ``v_abc_ref`` is not three numbers or ``T_load_cmd`` not a number, or the
             state has become non-finite (the sensors cannot convert it).
         """
-        v, T, enable, message = checked_command("im_plant.step", v_abc_ref, T_load_cmd, enable,
-                                                self.t_ns, self.load.T_cmd)
+        v, T, enable, message = self._command(v_abc_ref, T_load_cmd, enable)
         if not enable:
             v = (0.0, 0.0, 0.0)
         x = self.kernel_state()

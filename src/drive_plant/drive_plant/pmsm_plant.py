@@ -3,7 +3,7 @@
 One call of :meth:`PMSMDrivePlant.step` is one control period ``t_k -> t_{k+1}`` (architecture,
 "lockstep" step 5), the same shape as :class:`drive_plant.im_plant.IMDrivePlant`. Within it:
 
-1. **Inverter** (:class:`~drive_plant.im_plant.ThreePhaseInverter`, average model over the
+1. **Inverter** (:class:`~drive_plant.three_phase_plant.ThreePhaseInverter`, average model over the
    period, two-level VSI on ``V_dc``): the zero sequence of ``(va*, vb*, vc*)`` is removed,
    the space vector is limited at constant angle to ``|v_s| <= V_dc/sqrt(3)``, and the
    optional per-leg dead-time / device-drop error follows the signs of the phase currents
@@ -46,7 +46,9 @@ One call of :meth:`PMSMDrivePlant.step` is one control period ``t_k -> t_{k+1}``
 As in the other plants, the samples at ``t_k`` are taken once when the plant reaches ``t_k``,
 so :meth:`PMSMDrivePlant.measure` may be called any number of times.
 
-Phase quantities: amplitude-invariant Clarke transform (:func:`~drive_plant.im_plant.clarke`).
+Phase quantities: amplitude-invariant Clarke transform (:func:`drive_core.transforms.clarke`).
+The inverter, load machine and sensors are built, and the command checked, by
+:class:`~drive_plant.three_phase_plant.ThreePhaseDrivePlant`.
 """
 
 from __future__ import annotations
@@ -54,47 +56,31 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
 from drive_core.errors import ParameterError
 from drive_core.machines import MachineSpec, PMSMParams
 from drive_core.pmsm_params import PMSMExtras
+from drive_core.transforms import inverse_clarke
 
-from .im_plant import ThreePhaseInverter, checked_command, inverse_clarke
-from .load_machine import FlywheelCoupling, LoadMachine
+from .load_machine import FlywheelCoupling
 from .pmsm import PMSMMotor, default_substeps, inv_park
-from .sensors import CurrentADC, IncrementalEncoder
+from .three_phase_plant import ThreePhaseDrivePlant, ThreePhaseMeasurement
 
 __all__ = ["PMSMDrivePlant", "PMSMMeasurement", "PMSMTruth"]
 
 
 @dataclass(frozen=True)
-class PMSMMeasurement:
-    """What the drive's sensors report at ``t_ns``.
+class PMSMMeasurement(ThreePhaseMeasurement):
+    """What the drive's sensors report at ``t_ns``
+    (:class:`~drive_plant.three_phase_plant.ThreePhaseMeasurement`: ``t_ns, i_abc, v_abc,
+    theta_m, omega_m, T_stator``; here the stator is winding + iron) and the magnet
+    temperature.
 
     Attributes
     ----------
-    t_ns : int
-        Time of the sample [ns].
-    i_abc : (float, float, float)
-        Measured phase currents ``ia, ib, ic`` [A] (three ADCs).
-    v_abc : (float, float, float)
-        Phase-to-neutral voltages actually applied, average over the previous period [V]
-        (the open-circuit EMF with the gates blocked; zeros at ``t_0``).
-    theta_m : float
-        Measured mechanical angle [rad], encoder-quantised, unwrapped.
-    omega_m : float
-        Measured speed [rad/s] (encoder, sliding window).
-    T_stator, T_magnet : float
-        Stator (winding + iron) and magnet (rotor) temperatures [degC].
+    T_magnet : float
+        Magnet (rotor) temperature [degC].
     """
 
-    t_ns: int
-    i_abc: tuple
-    v_abc: tuple
-    theta_m: float
-    omega_m: float
-    T_stator: float
     T_magnet: float
 
 
@@ -146,14 +132,7 @@ class PMSMTruth:
     J: float | None = None
 
 
-def _finite(value, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-            or not math.isfinite(value):
-        raise ParameterError(f"pmsm_plant: {name} must be a finite number, got {value!r}")
-    return float(value)
-
-
-class PMSMDrivePlant:
+class PMSMDrivePlant(ThreePhaseDrivePlant):
     """Composed PMSM drive plant (truth model) stepping one control period at a time.
 
     Parameters
@@ -187,46 +166,23 @@ class PMSMDrivePlant:
         For a non-PMSM spec or bad numbers.
     """
 
+    who = "pmsm_plant"
+    machine = "pmsm"
+    params_type = PMSMParams
+    Measurement = PMSMMeasurement
+
     def __init__(self, spec: MachineSpec, dt: float, seed: int = 0, substeps: int | None = None,
                  omega0: float = 0.0, extras: PMSMExtras | None = None, J_extra_profile=None,
                  J_extra_coupling: str = "speed"):
-        if not isinstance(spec, MachineSpec):
-            raise ParameterError(f"pmsm_plant: spec must be a MachineSpec, got {type(spec).__name__}")
-        if spec.machine != "pmsm" or not isinstance(spec.parameters, PMSMParams):
-            raise ParameterError(f"pmsm_plant: needs a 'pmsm' machine, got {spec.machine!r}")
-        if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not math.isfinite(dt) or not dt > 0:
-            raise ParameterError(f"pmsm_plant: dt must be a finite number > 0 s, got {dt!r}")
-        dt_ns = round(dt * 1e9)
-        if dt_ns < 1:
-            raise ParameterError(f"pmsm_plant: dt must be at least 1 ns, got {dt!r} s")
-        if substeps is not None and (isinstance(substeps, bool)
-                                     or not isinstance(substeps, (int, np.integer)) or substeps < 1):
-            raise ParameterError(f"pmsm_plant: substeps must be an integer >= 1, got {substeps!r}")
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-            raise ParameterError(f"pmsm_plant: seed must be a non-negative integer, got {seed!r}")
-        omega0 = _finite(omega0, "omega0")
+        super().__init__(spec, dt, seed, substeps, overmodulation=False)
+        omega0 = self._finite(omega0, "omega0")
         extras = PMSMExtras() if extras is None else extras
         if not isinstance(extras, PMSMExtras):
             raise ParameterError(f"pmsm_plant: extras must be PMSMExtras, got {type(extras).__name__}")
-        self.spec = spec
-        self.params = spec.parameters
         self.extras = extras
-        self.dt_ns = int(dt_ns)
-        self.dt = self.dt_ns * 1e-9
-        self.substeps = None if substeps is None else int(substeps)
-        self.seed = int(seed)
-        self.rng = np.random.default_rng(self.seed)
         self.motor = PMSMMotor(self.params, extras, omega_m=omega0)
         self.flywheel = (FlywheelCoupling(self.params.J, J_extra_profile, J_extra_coupling)
                          if J_extra_profile not in (None, "") else None)
-        self.inverter = ThreePhaseInverter(spec.converter)
-        self.load = LoadMachine(spec.load)
-        self.adcs = tuple(CurrentADC(spec.sensors, self.rng) for _ in range(3))
-        self.encoder = IncrementalEncoder(spec.sensors, self.dt)
-        self._k = 0
-        self.t_ns = 0
-        self._v_abc = (0.0, 0.0, 0.0)
-        self._blocked = False
         self._sample()
 
     # ---------------------------------------------------------------- outputs
@@ -237,11 +193,9 @@ class PMSMDrivePlant:
         self._i_meas = (a.sample(ia), b.sample(ib), c.sample(ic))
         self._theta_meas, self._omega_meas = self.encoder.sample(self.motor.theta_m)
 
-    def measure(self) -> PMSMMeasurement:
-        """The sensor samples at ``t_ns`` (the same values however often called)."""
-        m = self.motor
-        return PMSMMeasurement(self.t_ns, self._i_meas, self._v_abc, self._theta_meas,
-                               self._omega_meas, m.T_s, m.T_r)
+    def temperatures(self) -> tuple[float, float]:
+        """``(T_stator, T_magnet)`` [degC] (true, reported with the samples)."""
+        return self.motor.T_s, self.motor.T_r
 
     def truth(self) -> PMSMTruth:
         """The true state at ``t_ns``."""
@@ -305,8 +259,7 @@ class PMSMDrivePlant:
         InputError
             If ``v_abc_ref`` is not three numbers or ``T_load_cmd`` not a number.
         """
-        v, T, enable, message = checked_command("pmsm_plant.step", v_abc_ref, T_load_cmd, enable,
-                                                self.t_ns, self.load.T_cmd)
+        v, T, enable, message = self._command(v_abc_ref, T_load_cmd, enable)
         load = self.load
         dt = self.dt
         T_inf = load.limit(T)

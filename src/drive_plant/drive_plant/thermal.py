@@ -32,7 +32,8 @@ Integration. With the currents, frequencies and speed held over a thermal step, 
 is linear in the temperatures - including the Joule losses, because the resistances are
 linear in the temperature - so :meth:`ThermalNetwork.step` uses the exact solution
 ``theta(t+h) = theta_inf + exp(A h)(theta(t) - theta_inf)`` (closed-form 2x2 matrix
-exponential, plain floats). It is unconditionally stable and exact for any step, so the
+exponential; the compiled :func:`drive_plant.im_kernels.thermal_step`, the one
+implementation the plant's period and the thermal estimator call too). It is unconditionally stable and exact for any step, so the
 thermal model can run at a much slower rate than the electrical one (seed 000: "the step
 size of the thermal model can be higher"); the only error is from holding the inputs,
 which change on the electrical time scale while the thermal time constants are 10^2-10^3 s.
@@ -45,6 +46,8 @@ from dataclasses import dataclass
 
 from drive_core.errors import InputError, ParameterError
 from drive_core.im_params import ThermalParams
+
+from .im_kernels import thermal_parameters, thermal_step
 
 
 def resistance(R_ref: float, alpha: float, theta: float, T_ref: float = 20.0) -> float:
@@ -131,6 +134,8 @@ class ThermalNetwork:
         self.Rr_ref = float(Rr_ref)
         self.theta_s = float(params.T_ambient if theta_s is None else theta_s)
         self.theta_r = float(params.T_ambient if theta_r is None else theta_r)
+        #: the compiled step's parameter vector (:data:`drive_plant.im_kernels.THERMAL_FIELDS`)
+        self.tq = thermal_parameters(params, self.Rs_ref, self.Rr_ref)
 
     # -------------------------------------------------------------- outputs
     @property
@@ -243,43 +248,12 @@ class ThermalNetwork:
         if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not math.isfinite(dt) or dt <= 0:
             raise InputError(f"thermal.step: dt must be finite and > 0 s, got {dt!r}")
         u = self.inputs(is_sq, ir_sq, omega_s, omega_r, omega_m, theta_a)
-        a11, a12, a21, a22, b1, b2 = self._linear(u)
-        det = a11 * a22 - a12 * a21
-        if det == 0.0:
-            raise InputError("thermal.step: singular network (marginal thermal runaway)")
-        ts = (-a22 * b1 + a12 * b2) / det
-        tr = (a21 * b1 - a11 * b2) / det
-        e11, e12, e21, e22 = _expm2(a11, a12, a21, a22, dt)
-        x1, x2 = self.theta_s - ts, self.theta_r - tr
-        self.theta_s = ts + e11 * x1 + e12 * x2
-        self.theta_r = tr + e21 * x1 + e22 * x2
+        ts, tr = thermal_step(self.theta_s, self.theta_r, float(dt), u.is_sq, u.ir_sq, u.omega_s,
+                              u.omega_r, u.omega_m, u.theta_a, self.tq)
+        if math.isnan(ts):
+            a11, a12, a21, a22, _, _ = self._linear(u)
+            if a11 * a22 - a12 * a21 == 0.0:
+                raise InputError("thermal.step: singular network (marginal thermal runaway)")
+        self.theta_s, self.theta_r = ts, tr
         return self.theta_s, self.theta_r
 
-
-def _expm2(a11: float, a12: float, a21: float, a22: float, h: float):
-    """``exp(A h)`` of a real 2x2 matrix (closed form; real or complex eigenvalues).
-
-    Distinct real eigenvalues ``l1 < l2`` (the thermal case, ``q h >= 1``): Sylvester's
-    formula ``(e^{l2 h}(A - l1) - e^{l1 h}(A - l2)) / (l2 - l1)``, which cannot overflow for a
-    stable network and any ``h``; otherwise ``e^{m h} (cosh(q h) + sinh(q h)/q (A - m))``.
-    """
-    m = 0.5 * (a11 + a22)
-    disc = m * m - (a11 * a22 - a12 * a21)
-    if disc >= 0.0:
-        q = math.sqrt(disc)
-        qh = q * h
-        if qh >= 1.0:
-            l1, l2 = m - q, m + q
-            e1, e2 = math.exp(l1 * h), math.exp(l2 * h)
-            k = 1.0 / (2.0 * q)
-            return (k * (e2 * (a11 - l1) - e1 * (a11 - l2)), k * (e2 - e1) * a12,
-                    k * (e2 - e1) * a21, k * (e2 * (a22 - l1) - e1 * (a22 - l2)))
-        c = math.cosh(qh)
-        s = math.sinh(qh) / q if qh > 1e-12 else h * (1.0 + qh * qh / 6.0)
-    else:
-        q = math.sqrt(-disc)
-        qh = q * h
-        c = math.cos(qh)
-        s = math.sin(qh) / q
-    em = math.exp(m * h)
-    return (em * (c + s * (a11 - m)), em * s * a12, em * s * a21, em * (c + s * (a22 - m)))

@@ -26,18 +26,24 @@ and the per-stage loop of :class:`~drive_rig.composed.ComposedRun` runs the rest
 run. The wall-clock watchdog is not part of a composed run (nothing falls silent there).
 
 Compilation: ``cache=True`` (once per machine); :func:`warm_up` compiles before timing.
-The cache of :func:`fused_steps` is flushed when any kernel module it calls has changed
-(numba checks only this file's time stamp).
+numba checks only a kernel's own file, so :func:`check_cache` refreshes every kernel
+reachable from the fused loops (theirs and the stages' kernels) whose code spans a module
+that has changed (:func:`kernel_graph`).
 """
 
 from __future__ import annotations
 
 import hashlib
 import math
+import os
+import sys
+import sysconfig
+import types
 from pathlib import Path
 
 import numba
 import numpy as np
+from numba.core.dispatcher import Dispatcher
 
 from drive_control import control_kernels as ck
 from drive_core import profile_kernels as pk
@@ -305,6 +311,12 @@ def warm_up(im: bool = True) -> float:
     from .composed import ComposedRun
 
     t0 = time.perf_counter()
+    if im:
+        from .fused_im import fused_im_steps
+
+        check_cache(fused_steps, fused_im_steps)
+    else:
+        check_cache(fused_steps)
     for name in ("speed_step", "im_speed_step") if im else ("speed_step",):
         sc = scenarios.make(name, duration=0.002)
         ComposedRun(sc.stages()).run(sc.duration)
@@ -319,33 +331,122 @@ def warm_up(im: bool = True) -> float:
     return time.perf_counter() - t0
 
 
-_KERNEL_MODULES = (plk, ck, ok, prk, pk)
+#: installed libraries and the standard library: their modules are not followed
+_LIBRARY_DIRS = tuple(sorted({os.path.realpath(p) for p in (
+    sys.prefix, sys.base_prefix, sys.exec_prefix, sysconfig.get_paths()["stdlib"],
+    sysconfig.get_paths()["purelib"], sysconfig.get_paths()["platlib"])}))
 _checked: set = set()
 
 
-def check_cache(func, modules, own_file) -> None:
-    """Flush the numba cache of the compiled loop ``func`` when a kernel module it calls
-    (``modules``) or its own file has changed (numba checks only the own file's time stamp)."""
-    if func in _checked:
-        return
-    _checked.add(func)
-    try:
-        h = hashlib.sha256()
-        for path in [m.__file__ for m in modules] + [own_file]:
-            h.update(Path(path).read_bytes())
-        digest = h.hexdigest()
-        stamp = Path(func._cache.cache_path) / f"{func.__name__}.kernels.sha256"
-        if not stamp.exists() or stamp.read_text() != digest:
-            func._cache.flush()
+def _names(code) -> set:
+    """Global and attribute names a function's code (and its nested code) uses."""
+    names = set(code.co_names)
+    for c in code.co_consts:
+        if isinstance(c, types.CodeType):
+            names |= _names(c)
+    return names
+
+
+def _source_module(m) -> bool:
+    """``m`` is a module of the project's source (not of an installed library)."""
+    f = getattr(m, "__file__", None)
+    if not f:
+        return False
+    f = os.path.realpath(f)
+    return not any(f == d or f.startswith(d + os.sep) for d in _LIBRARY_DIRS)
+
+
+def _direct(d):
+    """``(callees, modules)`` of the compiled kernel ``d``: the kernels it calls, by name or
+    as ``module.name``, and its own and every source module whose globals it reads (their
+    constants are frozen into its code)."""
+    g = d.py_func.__globals__
+    names = _names(d.py_func.__code__)
+    calls, mods = set(), {sys.modules[d.py_func.__module__]}
+    for n in names:
+        v = g.get(n)
+        if isinstance(v, Dispatcher):
+            calls.add(v)
+        elif isinstance(v, types.ModuleType) and _source_module(v):
+            mods.add(v)
+            for a in names:
+                w = getattr(v, a, None)
+                if isinstance(w, Dispatcher):
+                    calls.add(w)
+    return calls, mods
+
+
+def kernel_graph(*roots) -> tuple[list, dict]:
+    """Every compiled kernel reachable from the kernels ``roots``, callees first, and per
+    kernel the source modules compiled into it (its own and, transitively, those of every
+    kernel it calls: numba links the callees' code into the caller's cache entry)."""
+    order, deps, busy = [], {}, set()
+
+    def visit(d):
+        if d in deps or d in busy:
+            return
+        busy.add(d)
+        calls, mods = _direct(d)
+        for c in calls:
+            visit(c)
+            mods |= deps.get(c, set())
+        busy.discard(d)
+        deps[d] = mods
+        order.append(d)
+
+    for r in roots:
+        visit(r)
+    return order, deps
+
+
+def kernel_modules(func) -> set:
+    """The source modules compiled into the kernel ``func`` (:func:`kernel_graph`)."""
+    return kernel_graph(func)[1][func]
+
+
+def check_cache(*roots) -> list:
+    """Refresh the numba caches of every kernel reachable from ``roots`` that a change in
+    another module made stale; returns the kernels refreshed.
+
+    numba invalidates a cached kernel only when its *own* file changes, but a caller's cache
+    entry holds its callees' code too (e.g. :func:`drive_plant.im_kernels.im_plant_period`
+    calling :mod:`drive_plant.plant_kernels`, the fused loops calling every stage's
+    kernels). So each cached kernel whose code spans several modules (:func:`kernel_graph`)
+    keeps a digest of those modules' sources beside its cache (``<name>.deps.sha256``); when
+    it differs the cache is flushed, and a kernel already loaded in this process is
+    recompiled (callees before callers, so a caller links the fresh callee). Once per root
+    and process; a read-only cache only costs a compile."""
+    todo = [r for r in roots if r not in _checked]
+    if not todo:
+        return []
+    _checked.update(todo)
+    order, deps = kernel_graph(*todo)
+    files: dict = {}
+    refreshed = []
+    for d in order:
+        own = sys.modules[d.py_func.__module__]
+        if deps[d] == {own} or not hasattr(d._cache, "cache_path"):
+            continue            # numba's own check suffices, or not cached
+        try:
+            h = hashlib.sha256()
+            for m in sorted(deps[d], key=lambda m: m.__name__):
+                if m.__name__ not in files:
+                    files[m.__name__] = Path(m.__file__).read_bytes()
+                h.update(m.__name__.encode() + b"\0" + files[m.__name__])
+            digest = h.hexdigest()
+            stamp = Path(d._cache.cache_path) / f"{d.py_func.__qualname__}.deps.sha256"
+            if stamp.exists() and stamp.read_text() == digest:
+                continue
+            if d.overloads:
+                d.recompile()       # loaded (maybe stale) in this process: compile afresh
+            else:
+                d._cache.flush()
+            refreshed.append(d)
             stamp.parent.mkdir(parents=True, exist_ok=True)
             stamp.write_text(digest)
-    except OSError:
-        pass   # a read-only cache only costs a compile
-
-
-def _check_cache() -> None:
-    """Flush :func:`fused_steps`' cache when a kernel module it calls has changed."""
-    check_cache(fused_steps, _KERNEL_MODULES, __file__)
+        except OSError:
+            pass   # a read-only cache only costs a compile
+    return refreshed
 
 
 # ---------------------------------------------------------------------------- running
@@ -358,7 +459,7 @@ def run_fused(run, plan: FusedPlan, n_steps: int, sink, progress) -> int:
         from .fused_im import run_fused_im
 
         return run_fused_im(run, plan, n_steps, sink, progress)
-    _check_cache()
+    check_cache(fused_steps)
     R = plan.by_role
     plant, ctrl, scen = R["dc_plant"], R["dc_controller"], R["scenario"]
     sup, obs = R.get("supervisor"), R.get("load_torque_observer")

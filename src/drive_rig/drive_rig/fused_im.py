@@ -31,11 +31,9 @@ import math
 
 import numpy as np
 
-from drive_control import control_kernels as ck
 from drive_control import irfoc_kernels as irk
 from drive_core import profile_kernels as pk
 from drive_plant import im_kernels as imk
-from drive_plant import plant_kernels as plk
 from drive_protection import protection_kernels as prk
 
 from . import fused as fz
@@ -171,8 +169,6 @@ def fused_im_steps(k0, k1, n, dt_ns, dt, fl,
     return k1, fz.DONE
 
 
-_KERNEL_MODULES = (imk, irk, prk, pk, fz, plk, ck)
-
 _KEYS = {"im_controller": ("voltage_command", "current_reference", "load_torque_estimate",
                            "rfoc_currents", "im_parameter_estimate"),
          "scenario": ("speed_reference", "load_torque_command"),
@@ -186,7 +182,7 @@ def run_fused_im(run, plan, n_steps: int, sink, progress) -> int:
     for the IM rig); returns the period the per-stage loop continues from."""
     from .composed import DecimatedSink
 
-    fz.check_cache(fused_im_steps, _KERNEL_MODULES, __file__)
+    fz.check_cache(fused_im_steps)
     R = plan.by_role
     plant, ctrl, scen, sup = R["im_plant"], R["im_controller"], R["scenario"], R.get("supervisor")
     dt_ns = run.dt_ns
