@@ -26,16 +26,43 @@ def _reference(rec, t):
 
 
 def smooth_speed(t: np.ndarray, theta: np.ndarray, w_meas: np.ndarray, window: float = 0.02) -> np.ndarray:
-    """Speed [rad/s] from the encoder angle by a centred difference over ``window`` seconds.
+    """Speed [rad/s] from the encoder angle: the slope of a least-squares straight line through
+    the samples of a centred ``window`` [s] (Savitzky-Golay first derivative, order 1).
 
     The shaft's own speed ``w_meas`` is the encoder count over a trailing 20 ms window (1024
-    counts: 0.31 rad/s = 3 r/min steps); the centred difference has the same resolution but
-    no lag, so the ramp's tracking error is not biased by the sensor (the first and last
-    half windows keep ``w_meas``)."""
-    h = max(1, int(round(0.5 * window / np.median(np.diff(t))))) if len(t) > 2 else 1
+    counts: 0.31 rad/s = 3 r/min steps) and lags a ramp by half the window. The fitted slope
+    has no lag and averages the angle's quantisation over the ``2 h + 1`` samples of the
+    window instead of taking it twice at the ends: with the count error uniform within one
+    count ``q``, the slope's standard error is ``q / sqrt(12 sum k^2 dt^2)`` (k = -h..h): on
+    the IM rig's 1024 counts at 5 kHz 0.06 r/min rms at a constant 1000 r/min, 0.2-0.35 r/min
+    on the 80 rad/s^2 ramp of Fig. 11 (where the counts per sample pass through simple
+    ratios and the count errors correlate), against 1.2-1.4 r/min of the end-point
+    difference, so the tracking error and its oscillation are resolved below the sensor's
+    3 r/min step (``tests/unit/test_im_acceleration.py``).
+
+    Parameters
+    ----------
+    t : ndarray
+        Sample times [s], uniformly spaced (the rig's fixed period).
+    theta : ndarray
+        Encoder angle [rad] (counted, unwrapped).
+    w_meas : ndarray
+        The shaft's own speed [rad/s]; kept in the first and last half windows.
+    window : float
+        Fit window [s].
+
+    Returns
+    -------
+    ndarray
+        Speed [rad/s]."""
     w = np.array(w_meas, dtype=float)
+    if len(t) < 3:
+        return w
+    dt = float(np.median(np.diff(t)))
+    h = max(1, int(round(0.5 * window / dt)))
     if len(t) > 2 * h:
-        w[h:-h] = (theta[2 * h:] - theta[:-2 * h]) / (t[2 * h:] - t[:-2 * h])
+        k = np.arange(-h, h + 1, dtype=float)
+        w[h:-h] = np.correlate(np.asarray(theta, dtype=float), k / (dt * np.sum(k * k)), mode="valid")
     return w
 
 
@@ -92,31 +119,42 @@ def load_step_findings(rec, t_on: float, t_off: float, speed: float, load: float
     return d
 
 
+def _max_abs(e: np.ndarray) -> float:
+    return float(np.max(np.abs(e))) if len(e) else math.nan
+
+
 def acceleration_findings(rec, t0: float, t1: float, speed: float) -> dict:
     """Seed 000 §VI.C: tracking error ``w - w*`` during the ramp and after it, and the
     oscillation (RMS about the trend) at the start ``[t0, t0 + 0.4]`` and at the end of the
     ramp ``[t1, t1 + 0.6]``; speeds in r/min, ``w`` from the encoder angle
-    (:func:`smooth_speed`)."""
+    (:func:`smooth_speed`). ``max_error_start_rpm``: the largest error in the start window
+    (the breakaway); ``est_error_max_rpm``: the largest ``|w_est - w|`` of the controller's
+    simulated motor over the ramp and the 0.6 s after it. Only the samples with a centred fit
+    count (not the first and last 10 ms of the run); windows the run does not reach give NaN."""
     shaft = rec.topic("shaft")
-    t = shaft.t
-    w = smooth_speed(t, shaft.position, shaft.velocity)
+    window = 0.02
+    w = smooth_speed(shaft.t, shaft.position, shaft.velocity, window)
+    fit = (shaft.t >= shaft.t[0] + 0.5 * window) & (shaft.t <= shaft.t[-1] - 0.5 * window)
+    t, w = shaft.t[fit], w[fit]
     e = (w - _reference(rec, t)) / RPM
     _, e_ramp = _window(t, e, t0, t1)
     _, e_after = _window(t, e, t1, t1 + 0.6)
     ts, es = _window(t, e, t0, t0 + 0.4)
     te, ee = _window(t, e, t1, t1 + 0.6)
     t_start = t[(t > t0) & (np.abs(w) > 1e-9)]
-    d = {"rms_error_ramp_rpm": float(np.sqrt(np.mean(e_ramp ** 2))),
-         "max_error_ramp_rpm": float(np.max(np.abs(e_ramp))),
-         "max_error_after_rpm": float(np.max(np.abs(e_after))),
-         "overshoot_rpm": float(np.max(w[t >= t1]) / RPM - speed / RPM),
+    after = t >= t1
+    d = {"rms_error_ramp_rpm": float(np.sqrt(np.mean(e_ramp ** 2))) if len(e_ramp) else math.nan,
+         "max_error_ramp_rpm": _max_abs(e_ramp),
+         "max_error_start_rpm": _max_abs(es),
+         "max_error_after_rpm": _max_abs(e_after),
+         "overshoot_rpm": float(np.max(w[after]) / RPM - speed / RPM) if np.any(after) else math.nan,
          "oscillation_start_rpm": oscillation(ts, es),
          "oscillation_end_rpm": oscillation(te, ee),
          "t_breakaway": float(t_start[0]) if len(t_start) else math.nan}
     if rec.has("current_reference"):
         cr = rec.topic("current_reference")
-        m = (cr.t >= t0) & (cr.t < t1 + 0.6)
-        d["est_error_max_rpm"] = float(np.max(np.abs(cr.z[m] - np.interp(cr.t[m], t, w))) / RPM)
+        m = (cr.t >= max(t0, t[0])) & (cr.t < t1 + 0.6) & (cr.t <= t[-1])
+        d["est_error_max_rpm"] = _max_abs(cr.z[m] - np.interp(cr.t[m], t, w)) / RPM
     return d
 
 
@@ -192,10 +230,13 @@ def _im_acceleration(scenario, rec, t, w, cfg, out):
     d = acceleration_findings(rec, cfg["t0"], cfg["t1"], cfg["speed"])
     out["metrics"]["im_acceleration"] = d
     out["lines"].append(f"ramp tracking: rms {d['rms_error_ramp_rpm']:.2f} r/min, max {d['max_error_ramp_rpm']:.1f} "
-                        f"r/min; after the ramp max {d['max_error_after_rpm']:.1f} r/min, overshoot "
+                        f"r/min ({d['max_error_start_rpm']:.1f} r/min at the start); after the ramp max "
+                        f"{d['max_error_after_rpm']:.1f} r/min, overshoot "
                         f"{d['overshoot_rpm']:.1f} r/min; oscillation (rms about the trend) "
                         f"{d['oscillation_start_rpm']:.2f} r/min at the start, {d['oscillation_end_rpm']:.2f} "
                         f"r/min at the end of the ramp")
+    if "est_error_max_rpm" in d:
+        out["lines"].append(f"simulated motor's speed vs measured: max |difference| {d['est_error_max_rpm']:.1f} r/min")
 
 
 def register(analyses: dict) -> None:

@@ -9,8 +9,8 @@ runs with and without the thermal model, the plant's and the estimator's tempera
 simulated motor's Rr (the paper's Fig. 10).
 
 ``python -m drive_rig.im_figures acceleration OUT.png BAG [BAG ...]``: the measured speed of
-each variant against the ramped reference and the tracking error from the encoder angle
-(``im_analysis.smooth_speed``; the paper's Fig. 11).
+each variant against the ramped reference, the tracking error from the encoder angle
+(``im_analysis.smooth_speed``) and the simulated motor's speed error (the paper's Fig. 11).
 """
 
 from __future__ import annotations
@@ -71,15 +71,22 @@ def plot_load_step(bag, out_png) -> Path:
 
 
 def plot_acceleration(out_png, bags) -> Path:
-    fig = _figure(2, width=9.0, height_per=2.6)
-    ax = fig.subplots(2, 1, sharex=True)
+    """Speed, tracking error and the simulated motor's speed error of ``im_acceleration`` runs
+    (one line per bag; the legend names the variant, the title the adaptation and breakaway)."""
+    fig = _figure(3, width=9.0, height_per=2.4)
+    ax = fig.subplots(3, 1, sharex=True)
     ref_done = False
+    conditions = set()
     for bag in bags:
         rec = read_bag(bag)
         desc = _desc(rec)
         a = desc.get("analysis", {}).get("im_acceleration", {})
         d = acceleration_findings(rec, a["t0"], a["t1"], a["speed"])
-        variant = (desc.get("parameters") or {}).get("variant", "?")
+        params = desc.get("parameters") or {}
+        variant = params.get("variant", "?")
+        br = params.get("breakaway", 0.0)
+        conditions.add(f"{params.get('adaptation', 'lead')} adaptation, breakaway "
+                       + (f"{br:g} N m" if br else "of the machine file"))
         shaft, ref = rec.topic("shaft"), rec.topic("speed_reference")
         if not ref_done:
             ax[0].plot(ref.t, ref.velocity / RPM, "k--", linewidth=0.7, label="reference")
@@ -88,17 +95,26 @@ def plot_acceleration(out_png, bags) -> Path:
         ax[0].plot(tt, yy, linewidth=0.8, label=variant)
         w = smooth_speed(shaft.t, shaft.position, shaft.velocity)      # centred: no sensor lag
         e = w / RPM - np.interp(shaft.t, ref.t, ref.velocity) / RPM
-        tt, yy = _decimate(shaft.t, e, 4000)
+        fit = shaft.t <= shaft.t[-1] - 0.01           # the last half window has no centred fit
+        tt, yy = _decimate(shaft.t[fit], e[fit], 4000)
         ax[1].plot(tt, yy, linewidth=0.8,
-                   label=f"{variant}: rms {d['rms_error_ramp_rpm']:.1f} on the ramp, osc. "
+                   label=f"{variant}: rms {d['rms_error_ramp_rpm']:.2f} on the ramp, peak "
+                         f"{d['max_error_start_rpm']:.1f} at the start, osc. "
                          f"{d['oscillation_start_rpm']:.2f}/{d['oscillation_end_rpm']:.2f} r/min")
+        cr = rec.topic("current_reference")
+        m = cr.t <= shaft.t[fit][-1]
+        tt, yy = _decimate(cr.t[m], (cr.z[m] - np.interp(cr.t[m], shaft.t, w)) / RPM, 4000)
+        ax[2].plot(tt, yy, linewidth=0.8,
+                   label=f"{variant}: max {d.get('est_error_max_rpm', float('nan')):.1f} r/min")
     ax[0].set_ylabel("speed [r/min]")
-    ax[1].set_ylabel("error [r/min]\n(encoder angle, centred 20 ms)")
-    ax[1].set_xlabel("time [s]")
+    ax[1].set_ylabel("error [r/min]\n(encoder angle, 20 ms fit)")
+    ax[2].set_ylabel("simulated motor\n- measured [r/min]")
+    ax[2].set_xlabel("time [s]")
     for x in ax:
         x.grid(True, alpha=0.3)
         x.legend(loc="best", fontsize=8)
-    fig.suptitle("IM acceleration test (seed 000 Fig. 11): 0 -> 1000 r/min in 1.3 s", fontsize=10)
+    fig.suptitle("IM acceleration test (seed 000 Fig. 11): 0 -> 1000 r/min in 1.3 s; "
+                 + "; ".join(sorted(conditions)), fontsize=10)
     out = Path(out_png)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out)

@@ -638,8 +638,9 @@ IM_ACCELERATION_VARIANTS = {
 
 @scenario
 def im_acceleration(variant: str = "full", adaptation: str = "lead", speed: float = 1000 * RPM,
-                    t0: float = 0.3, t_ramp: float = 1.3, load: float = 0.0, duration: float = 2.6,
-                    dt: float = 2e-4, seed: int = 0, machine: str = "aeg_eam90sy4") -> Scenario:
+                    t0: float = 0.3, t_ramp: float = 1.3, load: float = 0.0, breakaway: float = 0.0,
+                    duration: float = 2.6, dt: float = 2e-4, seed: int = 0,
+                    machine: str = "aeg_eam90sy4") -> Scenario:
     """Induction motor acceleration test (seed 000 section VI.C, Fig. 11): reference ramped 0 -> 1000 r/min in 1.3 s, then held.
 
     ``variant``: ``full`` (the proposed scheme), ``no_deep_bar`` (without the skin-effect
@@ -648,11 +649,17 @@ def im_acceleration(variant: str = "full", adaptation: str = "lead", speed: floa
     static and Coulomb friction of Fig. 1). ``load``: the resistor bank's torque at the target
     speed [N m] (proportional to speed; 0: the dynamo's own friction only). ``adaptation``:
     the load-torque adaptation, ``lead`` (the rig's) or ``pi`` (slow, no feed-forward), as in
-    ``im_load_step``. Findings: the tracking error during and after the ramp and the
-    oscillation at the start and at the end of the ramp.
+    ``im_load_step``; ``pi`` is the seed's plain PI on ``i_q(measured) - i_q(simulated)``.
+    ``breakaway`` > 0: the motor set's static (breakaway) friction torque [N m], ``T_static``
+    of (1e) and Fig. 1, in the simulated plant *and* in the controller's model (commissioned:
+    the ``full`` variant knows it); 0 keeps the machine file's (0.15 N m). Findings: the
+    tracking error during and after the ramp, its peak at the breakaway, the oscillation at
+    the start and at the end of the ramp, and the simulated motor's speed error.
     """
     if adaptation not in ("lead", "pi"):
         raise ParameterError(f"scenario im_acceleration: adaptation must be 'lead' or 'pi', got {adaptation!r}")
+    if not (math.isfinite(breakaway) and breakaway >= 0.0):
+        raise ParameterError(f"scenario im_acceleration: breakaway must be >= 0 N m, got {breakaway!r}")
     if variant not in IM_ACCELERATION_VARIANTS:
         raise ParameterError(f"scenario im_acceleration: variant must be one of "
                              f"{', '.join(IM_ACCELERATION_VARIANTS)}, got {variant!r}")
@@ -660,10 +667,13 @@ def im_acceleration(variant: str = "full", adaptation: str = "lead", speed: floa
     gains = {} if static else {"static_friction": False}
     if adaptation == "pi":
         gains.update(load_design="pi", load_feedforward=False)
+    # (1e) takes max(T_static, T_coulomb): a breakaway below the Coulomb torque means Coulomb
+    friction = {"machine_overrides": json.dumps({"parameters": {"T_static": breakaway}})} if breakaway else {}
     return _im_rig("im_acceleration", f"IM acceleration 0 -> {speed / RPM:g} r/min in {t_ramp:g} s "
-                   f"({variant}, {adaptation} adaptation)",
+                   f"({variant}, {adaptation} adaptation"
+                   + (f", breakaway {breakaway:g} N m)" if breakaway else ")"),
                    duration=duration, dt=dt, seed=seed, machine=machine, estimator=estimator,
-                   gains=gains or None,
+                   gains=gains or None, plant_extra=friction, controller_extra=friction,
                    speed_profile={"kind": "ramp", "t0": t0, "t1": t0 + t_ramp, "v0": 0.0, "v1": speed},
                    load_profile={"kind": "constant", "value": 0.0},
                    load_speed_gain={"kind": "constant", "value": load / speed},
