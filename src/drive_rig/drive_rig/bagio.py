@@ -57,12 +57,15 @@ import yaml
 from drive_core import topics as _topics
 from drive_core.yamlio import safe_load as _yaml_load
 from drive_core.errors import BagError, ParameterError, RigError
-from drive_core.machines import MachineSpec, machine_from_mapping
+from drive_core.machines import MACHINE_TYPES, MachineSpec, machine_from_mapping
+
+#: sections of a machine mapping (the contract's sidecar keys, plus the rig's ``load``)
+_SIDECAR_KEYS = ("machine", "parameters", "rated", "converter", "sensors", "load")
 
 __all__ = [
     "BagWarning", "serialize", "deserialize", "serializer", "typestore", "BagWriter",
     "install_signal_close", "TopicData", "Recording", "read_bag", "read_description",
-    "iter_raw", "read_csv", "inspect_bag",
+    "iter_raw", "read_csv", "inspect_bag", "inspect_csv", "resolve_topics",
     "SignalDiff", "CompareReport", "compare_recordings", "description_yaml",
     "CSV_COLUMNS", "DESCRIPTION_KEY", "NAMESPACE_KEY", "FIELDS",
 ]
@@ -497,6 +500,11 @@ class Recording:
         self.custom_data = dict(custom_data or {})
         self.columns = columns or {}
         self._machine = machine
+        for t in _topics.TOPICS.values():
+            name = t.name(namespace)
+            if self.types.get(name, t.msg_type) != t.msg_type:
+                self.warnings.append(f"topic {name} has type {self.types[name]}, not the "
+                                     f"{t.msg_type} of the rig contract; not used as {t.key}")
         desc_name = _topics.topic_name("description", namespace)
         spans = [(d.t_ns[0], d.t_ns[-1]) for n, d in data.items() if len(d) and n != desc_name]
         if spans:
@@ -518,7 +526,8 @@ class Recording:
         t = _topics.topic(key_or_name)
         name = t.name(self.namespace)
         if name in self.topics:
-            return name
+            # a topic of the contract's name but another type is not that signal
+            return name if self.types.get(name, t.msg_type) == t.msg_type else None
         if t.absolute:
             return None
         tail = "/" + t.relative_name
@@ -544,6 +553,11 @@ class Recording:
             Topic absent (lists those present), or present but not loaded / not decodable.
         """
         name = self.name_of(key_or_name)
+        expected = self._expected_name(key_or_name)
+        if name is None and expected in self.types and not key_or_name.startswith("/"):
+            raise BagError(f"{self.source} {self.path}: topic {expected} has type "
+                           f"{self.types[expected]}; the rig contract's type is "
+                           f"{_topics.topic(key_or_name).msg_type}")
         if name is None:
             raise BagError(f"{self.source} {self.path} lacks topic "
                            f"{self._expected_name(key_or_name)}; it has: "
@@ -593,9 +607,15 @@ class Recording:
             The description names a machine that does not validate.
         """
         if self._machine is None:
-            m = self.description.get("machine") if isinstance(self.description, dict) else None
+            d = self.description if isinstance(self.description, dict) else {}
+            m = d.get("machine")
             if isinstance(m, Mapping) and "machine" in m:
                 self._machine = machine_from_mapping(m, f"{self.path}: description.machine")
+            elif isinstance(m, str) and m in MACHINE_TYPES and isinstance(d.get("parameters"), Mapping):
+                # the description is itself a sidecar (contract "CSV recordings": machine,
+                # parameters, rated, converter, sensors)
+                side = {k: d[k] for k in _SIDECAR_KEYS if k in d}
+                self._machine = machine_from_mapping(side, f"{self.path}: description")
         return self._machine
 
     def __repr__(self) -> str:
@@ -670,10 +690,93 @@ def _decode_fast(msg_type: str, raws: list, deser: Callable[[Any, str], Any]):
     return t_ns, out
 
 
+def _joint_index(names: Sequence[str]) -> int | None:
+    """Index of the contract's shaft joint in a JointState's names (None: ambiguous).
+
+    ``["motor_shaft"]`` (the contract) or no names at all: 0; several names: the index of
+    ``motor_shaft``, None if it is not among them; one other name: 0 (a note says so).
+    """
+    names = list(names)
+    if _topics.SHAFT_JOINT_NAME in names:
+        return names.index(_topics.SHAFT_JOINT_NAME)
+    return 0 if len(names) <= 1 else None
+
+
+def _decode_joint_state(name: str, log_ts: list[int], raws: list, deser: Callable[[Any, str], Any],
+                        namespace: str, notes: list[str] | None) -> TopicData | None:
+    """A JointState topic whose messages do not carry exactly ``["motor_shaft"]`` (the contract's
+    ``name``): the ``motor_shaft`` element of every message; None if the contract's form is used
+    (the caller decodes the first element, fast). Several joints without ``motor_shaft`` give NaN
+    (and a note), rather than another joint's values."""
+    if not raws:
+        return None
+    try:
+        first = list(deser(raws[0], JOINT_STATE).name)
+    except Exception:
+        return None          # undecodable: the caller's decoder reports it
+    if first in ([_topics.SHAFT_JOINT_NAME], []):
+        return None
+    idx = _joint_index(first)
+    if idx == 0 and len(first) == 1:
+        if notes is not None:
+            notes.append(f"{name}: joint named {first[0]!r}, the contract names it "
+                         f"{_topics.SHAFT_JOINT_NAME!r}; taken as the motor shaft")
+        return None
+    stamps, logs, cols = [], [], {f: [] for f in FIELDS[JOINT_STATE]}
+    ambiguous = 0
+    bad = 0
+    for lt, raw in zip(log_ts, raws):
+        try:
+            m = deser(raw, JOINT_STATE)
+        except Exception:
+            bad += 1
+            continue
+        j = _joint_index(m.name)
+        ambiguous += j is None
+        stamps.append(m.header.stamp.sec * _NS + m.header.stamp.nanosec)
+        logs.append(lt)
+        for f in FIELDS[JOINT_STATE]:
+            arr = getattr(m, f)
+            cols[f].append(float(arr[j]) if j is not None and j < len(arr) else math.nan)
+    if notes is not None:
+        if bad:
+            notes.append(f"{name}: {bad} undecodable message(s) skipped")
+        if ambiguous:
+            notes.append(f"{name}: {ambiguous} of {len(raws)} message(s) name joints {first} but not "
+                         f"{_topics.SHAFT_JOINT_NAME!r} (the contract's name); their values are not used (NaN)")
+        else:
+            notes.append(f"{name}: joints {first}; the {_topics.SHAFT_JOINT_NAME!r} element is used")
+    return TopicData(name, JOINT_STATE, np.array(stamps, dtype=np.int64),
+                     {f: np.array(v, dtype=np.float64) for f, v in cols.items()},
+                     key=_key_of(name, namespace), log_t_ns=np.array(logs, dtype=np.int64))
+
+
+def _order_by_stamp(data: dict[str, TopicData], notes: list[str]) -> None:
+    """The contract: log time = header stamp. A bag logged on arrival time is put in stamp
+    order per topic (the stamps are the time base), with a note."""
+    for name, d in data.items():
+        if len(d) == 0 or np.array_equal(d.t_ns, d.log_t_ns):
+            continue
+        off = (d.log_t_ns - d.t_ns) / 1e9
+        note = (f"{name}: log time differs from the header stamp by {off.min():.3g} .. {off.max():.3g} s "
+                f"(the contract has them equal); the stamps are used")
+        if (np.diff(d.t_ns) < 0).any():
+            order = np.argsort(d.t_ns, kind="stable")
+            d.t_ns, d.log_t_ns = d.t_ns[order], d.log_t_ns[order]
+            d.t = d.t_ns / 1e9
+            d.fields = {k: v[order] for k, v in d.fields.items()}
+            note += ", in stamp order"
+        notes.append(note)
+
+
 def _decode_topic(name: str, msg_type: str, log_ts: list[int], raws: list,
                   deser: Callable[[Any, str], Any], namespace: str,
-                  errors: list[str] | None = None) -> TopicData:
+                  errors: list[str] | None = None, notes: list[str] | None = None) -> TopicData:
     """Decode one topic's raw messages into a :class:`TopicData` (errors -> BagError or list)."""
+    if msg_type == JOINT_STATE:
+        joints = _decode_joint_state(name, log_ts, raws, deser, namespace, notes)
+        if joints is not None:
+            return joints
     fast = _decode_fast(msg_type, raws, deser)
     if fast is not None:
         t_ns, cols = fast
@@ -920,13 +1023,14 @@ def _read_rosbags(p: Path, topics_arg, require, namespace) -> Recording:
         except storage_errors as exc:
             raise _StorageError(_err_text(exc)) from None
         deser = reader.typestore.deserialize_cdr
-        data = {n: _decode_topic(n, types[n], lt, rs, deser, ns) for n, (lt, rs) in per.items()}
+        notes: list[str] = []
+        data = {n: _decode_topic(n, types[n], lt, rs, deser, ns, notes=notes) for n, (lt, rs) in per.items()}
+        _order_by_stamp({n: d for n, d in data.items() if types[n] != STRING}, notes)
     finally:
         try:
             reader.close()
         except Exception:
             pass
-    notes: list[str] = []
     description = _description_from(p, data, custom, ns, notes)
     return Recording(p, "bag", data, counts, types, description, ns, notes, custom)
 
@@ -1224,7 +1328,8 @@ def _read_salvage(p: Path, topics_arg, require, namespace, notes: list[str]) -> 
             continue
         order = np.argsort(np.asarray(lts, dtype=np.int64), kind="stable")
         data[n] = _decode_topic(n, mtype, [lts[i] for i in order], [raws[i] for i in order],
-                                sv.typestore.deserialize_cdr, ns, errors)
+                                sv.typestore.deserialize_cdr, ns, errors, notes=errors)
+    _order_by_stamp({n: d for n, d in data.items() if d.msg_type != STRING}, errors)
     notes.append(sv.note)
     notes.extend(errors)
     description = _description_from(p, data, sv.custom, ns, notes)
@@ -1387,22 +1492,36 @@ def inspect_bag(path: str | os.PathLike) -> str:
     BagError
         As :func:`read_bag`.
     """
+    if Path(path).suffix.lower() == ".csv" and Path(path).is_file():
+        return inspect_csv(path)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", BagWarning)
         rec = read_bag(path, topics=["description"])
     p = rec.path
+    rec.warnings.extend(_shaft_joint_notes(rec))
     spans = _topic_spans(rec)
     size = sum(f.stat().st_size for f in p.iterdir() if f.is_file())
     lines = [f"bag:       {p}  ({size / 1e6:.3g} MB, namespace {rec.namespace})"]
-    if spans:
-        t0 = min(s[0] for s in spans.values())
-        t1 = max(s[1] for s in spans.values())
-        lines.append(f"duration:  {(t1 - t0) / 1e9:.6g} s  (t = {t0 / 1e9:.6g} .. {t1 / 1e9:.6g} s), "
+    # the description is logged at t = 0, which is not the start of a recording stamped
+    # with a real rig's clock
+    data_spans = [v for n, v in spans.items() if n != _topics.topic_name("description", rec.namespace)]
+    if data_spans:
+        t0 = min(s[0] for s in data_spans)
+        t1 = max(s[1] for s in data_spans)
+        lines.append(f"duration:  {(t1 - t0) / 1e9:.6g} s  (t = {t0 / 1e9:.16g} .. {t1 / 1e9:.16g} s), "
                      f"{sum(rec.topics.values())} messages")
     d = rec.description
     if d:
-        lines.append(f"machine:   {_describe_machine(d['machine'])}" if "machine" in d
-                     else "machine:   (not in the description)")
+        try:
+            spec = rec.machine
+        except ParameterError as exc:
+            spec = None
+            lines.append(f"machine:   does not validate: {exc}")
+        if spec is not None and not isinstance(d.get("machine"), Mapping):
+            lines.append(f"machine:   {_describe_machine(spec.to_mapping())}")
+        elif spec is not None or "machine" not in d:
+            lines.append(f"machine:   {_describe_machine(d['machine'])}" if "machine" in d
+                         else "machine:   (not in the description)")
         if "scenario" in d:
             lines.append(f"scenario:  {_describe_scenario(d['scenario'])}")
         extra = [f"{k}: {d[k]}" for k in ("seed", "version") if k in d]
@@ -1412,7 +1531,9 @@ def inspect_bag(path: str | os.PathLike) -> str:
         if others:
             lines.append(f"described: {', '.join(map(str, others))}")
     else:
-        lines.append("machine:   (no description in the bag)")
+        lines.append(f"machine:   (no description in the bag: neither a std_msgs/String YAML on "
+                     f"{_topics.topic_name('description', rec.namespace)} nor metadata.yaml "
+                     f"custom_data {DESCRIPTION_KEY!r}; rig diagnose needs --model FILE)")
     lines.append("topics:")
     width = max((len(n) for n in rec.topics), default=10)
     twidth = max((len(t) for t in rec.types.values()), default=10)
@@ -1422,6 +1543,65 @@ def inspect_bag(path: str | os.PathLike) -> str:
             rate = f"{(count - 1) / ((spans[name][1] - spans[name][0]) / 1e9):10.6g} Hz"
         lines.append(f"  {name:<{width}}  {rec.types.get(name, '?'):<{twidth}}  "
                      f"{count:>9d} msgs  {rate}")
+    for note in rec.warnings:
+        lines.append(f"warning:   {note}")
+    return "\n".join(lines)
+
+
+def _shaft_joint_notes(rec: Recording) -> list[str]:
+    """What :func:`read_bag` would say about the shaft's joint names, from its first message."""
+    name = rec.name_of("shaft")
+    if name is None or not rec.topics.get(name):
+        return []
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", BagWarning)
+            it = iter_raw(rec.path, [name])
+            _n, t_ns, raw = next(iter(it))
+            it.close() if hasattr(it, "close") else None
+        notes: list[str] = []
+        _decode_joint_state(name, [t_ns], [raw], typestore().deserialize_cdr, rec.namespace, notes)
+        return notes
+    except Exception:  # undecodable: read_bag says so when the data is read
+        return []
+
+
+#: units of the contract's CSV columns (``shared/design/rig-contract.md``, "CSV recordings")
+CSV_UNITS: dict[str, str] = {
+    "t": "s", "ia": "A", "ib": "A", "ic": "A", "id": "A", "iq": "A", "va": "V", "vb": "V", "vc": "V",
+    "va_ref": "V", "vb_ref": "V", "vc_ref": "V", "theta_m": "rad", "omega_m": "rad/s",
+    "torque_shaft": "N m", "torque_load_cmd": "N m", "temp_stator": "degC", "temp_rotor": "degC",
+    "omega_ref": "rad/s",
+}
+
+
+def inspect_csv(path: str | os.PathLike) -> str:
+    """Human-readable summary of a contract CSV recording and its sidecar (``rig inspect``).
+
+    Rows, duration and sample period, the columns with their contract units (columns not
+    in the contract flagged), and the sidecar's machine.
+
+    Raises
+    ------
+    BagError, ParameterError
+        As :func:`read_csv` (missing sidecar, missing ``t``, bad values, bad sidecar key).
+    """
+    rec = read_csv(path)
+    t = rec.columns["t"]
+    lines = [f"csv:       {rec.path}  ({rec.path.stat().st_size / 1e6:.3g} MB, {len(t)} rows)"]
+    if len(t) > 1:
+        dt = np.diff(t)
+        lines.append(f"duration:  {t[-1] - t[0]:.6g} s  (t = {t[0]:.6g} .. {t[-1]:.6g} s), period "
+                     f"{np.median(dt):.6g} s (min {dt.min():.6g}, max {dt.max():.6g})")
+    lines.append(f"machine:   {_describe_machine(rec.description['machine'])}  (sidecar)")
+    lines.append("columns:")
+    for name, x in rec.columns.items():
+        unit = CSV_UNITS.get(name)
+        what = f"[{unit}]" if unit else "(not a contract column)"
+        lines.append(f"  {name:<16} {what:<24} min {np.min(x):11.5g}  max {np.max(x):11.5g}")
+    missing = [c for c in CSV_UNITS if c not in rec.columns]
+    if missing:
+        lines.append(f"absent:    {', '.join(missing)}")
     for note in rec.warnings:
         lines.append(f"warning:   {note}")
     return "\n".join(lines)
@@ -1587,6 +1767,40 @@ def compare_recordings(a: Recording, b: Recording, keys_fields, tolerance: float
             note = note or "stamps differ"
         out.append(SignalDiff(key, f, len(da), len(db), len(common), mx, tmax, tol, ok, note))
     return CompareReport(out)
+
+
+def resolve_topics(path: str | os.PathLike, keys: Iterable[str]) -> dict[str, str | None]:
+    """The names under which a bag holds the topics ``keys`` (from its metadata, nothing decoded).
+
+    A bag from elsewhere may use another namespace than ``/rig`` (the contract makes it
+    configurable): each :mod:`drive_core.topics` key is looked up as :meth:`Recording.name_of`
+    does (the bag's namespace, else the one topic ending in the key's relative name with the
+    contract's type). None: absent, without messages, or of another type. A bag without
+    ``metadata.yaml`` is scanned (:func:`read_bag`'s salvage).
+
+    Raises
+    ------
+    BagError
+        Not a bag; nothing recoverable.
+    """
+    p, has_meta = _resolve_bag_dir(path, recover=True)
+    if has_meta:
+        info = _load_metadata(p)
+        types: dict[str, str] = {}
+        counts: dict[str, int] = {}
+        for entry in info.get("topics_with_message_count", []) or []:
+            meta = entry.get("topic_metadata", {}) or {}
+            name = meta.get("name", "?")
+            types[name] = meta.get("type", "")
+            counts[name] = counts.get(name, 0) + int(entry.get("message_count", 0))
+        custom = dict(info.get("custom_data") or {})
+    else:
+        sv = _salvage(p)
+        types, counts, custom = sv.types, sv.counts, sv.custom
+    ns = _detect_namespace(types, custom, None)
+    present = {n: c for n, c in counts.items() if c > 0}
+    probe = Recording(p, "bag", {}, present, {n: types[n] for n in present}, {}, ns)
+    return {k: probe.name_of(k) for k in keys}
 
 
 def bag_topics(path: str | os.PathLike) -> dict[str, int]:

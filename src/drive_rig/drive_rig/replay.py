@@ -18,15 +18,33 @@ from drive_core.errors import BagError, RigError
 from drive_core.topics import TOPICS
 
 from . import procs
-from .bagio import bag_topics, read_description
+from .bagio import bag_topics, read_description, resolve_topics
 from .replay_node import DEFAULT_KEYS
 from .runner import resolve
 from .scenarios import EXECUTABLES, STAGES, NodeSpec
 
 
-def node_specs_from_description(description: dict, names: list[str]) -> dict[str, NodeSpec]:
-    """The nodes to run against a bag, as they were when it was recorded (else defaults)."""
-    nodes = description.get("nodes", {})
+#: how long [s] the replay waits for the nodes and the recorder it started to subscribe
+MATCH_TIMEOUT = 60.0
+#: how long [s] a node run against the replay gets to finish after SIGINT (above its drain limit)
+NODE_STOP_TIMEOUT = 25.0
+
+
+def node_specs_from_description(description: dict, names: list[str], machine_file: Path | None = None,
+                                dt: float | None = None) -> dict[str, NodeSpec]:
+    """The nodes to run against a bag, as they were when it was recorded.
+
+    A node the description does not record (a bag from elsewhere) gets the stage's
+    defaults with the recording's own nominal model: ``machine_file`` (the description's
+    machine written out, see :func:`described_machine`) or the plant's recorded machine
+    name, and the recording's period ``dt`` (the description's ``dt``, else the argument).
+
+    Raises
+    ------
+    RigError
+        A node that cannot run against a recording, an unknown node, or no machine at all.
+    """
+    nodes = description.get("nodes", {}) or {}
     out = {}
     for name in names:
         if name in ("plant", "scenario"):
@@ -40,12 +58,55 @@ def node_specs_from_description(description: dict, names: list[str]) -> dict[str
         if name not in STAGES:
             raise RigError(f"replay --run: unknown node {name!r}; can run: "
                            f"{', '.join(n for n in STAGES if n not in ('plant', 'scenario'))}")
-        params = {"dt": description.get("dt", 1e-4)}
+        params = {"dt": description.get("dt", dt if dt is not None else 1e-4)}
         machine = nodes.get("plant", {}).get("parameters", {}).get("machine")
         if machine:
             params["machine"] = machine
+        elif machine_file is not None:
+            params["machine"] = str(machine_file)
+        elif "machine" in {p.name for p in _stage_params(name)}:
+            raise RigError(f"replay --run {name}: the bag names no machine (its description has "
+                           f"neither nodes.plant nor a machine mapping), and {name} needs its "
+                           f"nominal model; add the description (the contract's sidecar keys under "
+                           f"'machine') to the bag")
         out[name] = NodeSpec(*STAGES[name], config=params)
     return out
+
+
+def _stage_params(name: str):
+    """The parameter specs of the stage a node name runs."""
+    return NodeSpec(*STAGES[name], config={}).stage_class().PARAMS
+
+
+def described_machine(description: dict, bag: Path) -> dict | None:
+    """The machine mapping of a bag's description (sidecar keys), validated; None if none.
+
+    Raises
+    ------
+    ParameterError
+        The description's machine does not validate.
+    """
+    from .bagio import Recording
+
+    rec = Recording(bag, "bag", {}, {}, {}, description)
+    spec = rec.machine
+    return None if spec is None else spec.to_mapping()
+
+
+def recorded_period(bag: Path, key: str = "phase_currents") -> float | None:
+    """Median stamp period [s] of a topic of the bag (None if it has fewer than 2 samples)."""
+    import warnings
+
+    import numpy as np
+
+    from .bagio import BagWarning, read_bag
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BagWarning)
+        rec = read_bag(bag, topics=[key])
+    if not rec.has(key) or len(rec.topic(key)) < 2:
+        return None
+    return float(np.median(np.diff(rec.topic(key).t_ns))) * 1e-9
 
 
 def replay(bag: Path, run_nodes: list[str] | None = None, out: Path | None = None,
@@ -54,7 +115,19 @@ def replay(bag: Path, run_nodes: list[str] | None = None, out: Path | None = Non
     """Replay ``bag``; run ``run_nodes`` against it; record into ``out``. Returns a summary."""
     bag = Path(bag)
     description = read_description(bag)           # BagError if missing / not a bag
-    specs = node_specs_from_description(description, run_nodes or [])
+    log_dir = Path(log_dir or tempfile.mkdtemp(prefix="rig-replay-"))
+    log_dir.mkdir(parents=True, exist_ok=True)
+    recorded = description.get("nodes", {}) or {}
+    unrecorded = [n for n in run_nodes or [] if n not in recorded]
+    machine_file = dt = None
+    if unrecorded:   # a bag from elsewhere: its own machine and period configure the nodes
+        machine = described_machine(description, bag)
+        if machine is not None:
+            machine_file = log_dir / "machine.yaml"
+            machine_file.write_text(yaml.safe_dump(machine, sort_keys=False))
+        if "dt" not in description:
+            dt = recorded_period(bag)
+    specs = node_specs_from_description(description, run_nodes or [], machine_file, dt)
     stages = {n: s.stage_class()(s.config) for n, s in specs.items()}
     consumers = defaultdict(int)
     for st in stages.values():
@@ -67,16 +140,14 @@ def replay(bag: Path, run_nodes: list[str] | None = None, out: Path | None = Non
     else:
         keys = list(DEFAULT_KEYS)
     present = bag_topics(bag)
-    ns = description.get("nodes", {}).get("plant", {}).get("parameters", {}).get("rig_namespace", "/rig")
+    in_bag = resolve_topics(bag, [spec.key for st in stages.values() for spec in st.active_inputs()])
     for name, st in stages.items():
         for spec in st.active_inputs():
-            t = TOPICS[spec.key].name(ns)
-            if not spec.optional and not present.get(t):
-                raise BagError(f"bag {bag} lacks required topic {t} (needed by {name}); "
+            if not spec.optional and not in_bag.get(spec.key):
+                raise BagError(f"bag {bag} lacks required topic {TOPICS[spec.key].name()} "
+                               f"({TOPICS[spec.key].msg_type}, needed by {name}); "
                                f"it has: {', '.join(sorted(present))}")
     record = out is not None
-    log_dir = Path(log_dir or tempfile.mkdtemp(prefix="rig-replay-"))
-    log_dir.mkdir(parents=True, exist_ok=True)
     if domain_id is None:
         domain_id = procs.domain_from_env()   # the user's domain if set, else a private one
     lease = domain_id is None
@@ -103,8 +174,8 @@ def replay(bag: Path, run_nodes: list[str] | None = None, out: Path | None = Non
             started["recorder"] = procs.start_process(
                 resolve("drive_rig", "recorder") + [
                     "--ros-args", "-p", f"output:={out}", "-p", f"description_file:={desc_file}",
-                    "-p", f"topics:={','.join(sorted(rec_keys))}",
-                    "-p", "expected_nodes:=" + ",".join(f"/{n}" for n in specs)],
+                    "-p", f"topics:={','.join(sorted(rec_keys))}"]
+                + (["-p", "expected_nodes:=" + ",".join(f"/{n}" for n in specs)] if specs else []),
                 env, log_dir / "recorder.log")
         for name, spec in specs.items():
             started[name] = procs.start_process(
@@ -113,8 +184,11 @@ def replay(bag: Path, run_nodes: list[str] | None = None, out: Path | None = Non
                 env, log_dir / f"{name}.log")
         # every consumer of a replayed topic (the nodes, the recorder) must be matched first
         # (replaying for someone else's nodes: wait up to match_timeout for one reader each)
+        # (the readers are processes started just now: on a loaded machine they can take longer
+        # than the node's default 10 s to come up, and what is published before is lost)
         wait = ["-p", "expected_subscribers:=" + ",".join(
-            f"{k}={consumers.get(k, 0) + (1 if record else 0)}" for k in keys)] if (record or stages) else []
+            f"{k}={consumers.get(k, 0) + (1 if record else 0)}" for k in keys),
+            "-p", f"match_timeout:={MATCH_TIMEOUT}"] if (record or stages) else []
         started["replay"] = procs.start_process(
             resolve("drive_rig", "replay") + [
                 "--ros-args", "-p", f"bag:={bag}", "-p", f"topics:={','.join(keys)}",
@@ -135,7 +209,9 @@ def replay(bag: Path, run_nodes: list[str] | None = None, out: Path | None = Non
         for p in nodes:
             procs.interrupt(p)
         for p in nodes:
-            procs.stop_process(p, timeout=5.0)
+            # a node drains its backlog before it goes (drive_ros.main.drain, up to 20 s; on a
+            # loaded machine it may still be waiting for its output to be matched): let it
+            procs.stop_process(p, timeout=NODE_STOP_TIMEOUT)
         if "replay" in started:
             procs.stop_process(started["replay"], timeout=5.0)
         if "recorder" in started:
@@ -147,6 +223,9 @@ def replay(bag: Path, run_nodes: list[str] | None = None, out: Path | None = Non
         lines.append(f"  ran: {', '.join(specs)}")
     if record:
         text = (log_dir / "recorder.log").read_text(errors="replace")
+        if started["recorder"].returncode not in (0, 3):   # 3: recorded, but counts disagree
+            raise RigError(f"replay of {bag}: the recorder failed (exit {started['recorder'].returncode}): "
+                           f"{procs.read_log_tail(log_dir / 'recorder.log', 800).strip()}")
         i = text.find("recorder: ")
         lines.append("  " + (text[i:].strip() if i >= 0 else text[-1500:]).replace("\n", "\n  "))
         lines.append(f"  new bag: {out}")

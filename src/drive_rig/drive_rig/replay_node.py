@@ -9,9 +9,11 @@ The raw CDR bytes of the bag are published as they are (no re-serialisation).
 
 from __future__ import annotations
 
+import itertools
 import sys
 import time
 
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -19,7 +21,7 @@ from drive_core.errors import RigError
 from drive_core.topics import TOPICS, ros_type
 from drive_ros.main import run
 
-from .bagio import iter_raw
+from .bagio import iter_raw, resolve_topics
 
 REPLAY_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 
@@ -49,9 +51,13 @@ class ReplayNode(Node):
         unknown = [k for k in keys if k not in TOPICS]
         if unknown:
             raise RigError(f"replay.topics: unknown topic key(s) {', '.join(unknown)}")
-        self.messages = iter_raw(bag, list(names))    # validates the bag (clear BagError)
+        # the bag may come from elsewhere, under another namespace: read each topic under its
+        # name in the bag, publish it under the rig's (where the nodes listen)
+        in_bag = resolve_topics(bag, [t.key for t in names.values()])   # clear BagError if no bag
+        self.messages = iter_raw(bag, [n for n in in_bag.values() if n])
         self.pubs = {n: self.create_publisher(ros_type(t.msg_type), n, REPLAY_QOS)
                      for n, t in names.items()}
+        self.route = {in_bag[t.key]: self.pubs[n] for n, t in names.items() if in_bag[t.key]}
         self.rate = float(self.get_parameter("rate").value)
         self.min_subs = {n: int(self.get_parameter("min_subscribers").value) for n in names}
         for item in filter(None, (x.strip() for x in self.get_parameter("expected_subscribers").value.split(","))):
@@ -61,6 +67,8 @@ class ReplayNode(Node):
             self.min_subs[TOPICS[key].name(ns)] = int(count)
         self.match_deadline = time.monotonic() + float(self.get_parameter("match_timeout").value)
         self.count = 0
+        self.pending = None
+        self.full_retries = 0
         self.done = False
         self.started = None
         self.first_t = None
@@ -79,6 +87,17 @@ class ReplayNode(Node):
         # /clock may legitimately have no subscriber; every other replayed topic needs its readers
         return all(p.get_subscription_count() >= self.min_subs.get(n, 0) for n, p in self.pubs.items())
 
+    def _pending_then(self, messages):
+        """The message a full history refused (if any), then the rest of the bag.
+
+        (``itertools.chain``, not a generator: a generator left suspended would close
+        ``messages`` when it is collected.)
+        """
+        if self.pending is None:
+            return messages
+        item, self.pending = self.pending, None
+        return itertools.chain([item], messages)
+
     def _tick(self) -> None:
         if self.done:
             return
@@ -87,7 +106,7 @@ class ReplayNode(Node):
                 return
             self.started = time.monotonic()
         budget_end = time.monotonic() + 0.05
-        for name, t_ns, raw in self.messages:
+        for name, t_ns, raw in self._pending_then(self.messages):
             if self.first_t is None:
                 self.first_t = t_ns
             if self.rate > 0:
@@ -95,11 +114,19 @@ class ReplayNode(Node):
                 delay = due - time.monotonic()
                 if delay > 0:
                     time.sleep(min(delay, 0.05))
-            self.pubs[name].publish(raw)
+            try:
+                self.route[name].publish(raw)
+            except RCLError:
+                # the keep-all history is full (a reader is behind; Fast DDS gives up after its
+                # blocking time): keep the message, let the readers catch up, try again
+                self.pending = (name, t_ns, raw)
+                self.full_retries += 1
+                return
             self.count += 1
             if time.monotonic() > budget_end:
                 return  # give the executor a turn
-        self.get_logger().info(f"replay finished: {self.count} messages")
+        self.get_logger().info(f"replay finished: {self.count} messages"
+                               + (f" ({self.full_retries} wait(s) for slow readers)" if self.full_retries else ""))
         self.done = True
 
 
