@@ -38,10 +38,43 @@ def test_exact_data_give_the_inertia_and_the_window_forgets():
 
 
 def test_no_excitation_holds_the_estimate():
-    ident = InertiaIdentifier(P.Kt, T1, M, J_init=P.J)
-    for m in range(3 * M):
-        ident.step(100.0, 1.0)                           # constant speed and current
-    assert ident.J == P.J and ident.n_updates == 0
+    for form in ("torque", "acceleration"):
+        ident = InertiaIdentifier(P.Kt, T1, M, J_init=P.J, form=form)
+        for m in range(3 * M):
+            ident.step(100.0, 1.0)                       # constant speed and current
+        assert ident.J == P.J and ident.n_updates == 0
+
+
+def _quantised_run(form: str, J_true: float = 3.0e-4, q: float = 2 * math.pi / 1024, n: int = 4 * M) -> list:
+    """Section means counted from an encoder angle quantised to ``q`` [rad] (read every T1,
+    the counter truncates), for J dw/dt = Kt i - T_dis with a random current per section."""
+    ident = InertiaIdentifier(P.Kt, T1, M, J_init=P.J, min_excitation=0.0, form=form)
+    rng = np.random.default_rng(3)
+    theta, w, th_prev, i_prev, out = 0.0, 100.0, 0.0, 0.0, []
+    for m in range(n):
+        i = float(rng.normal(0.0, 0.5))
+        a = (P.Kt * i - 0.3) / J_true
+        theta += w * T1 + 0.5 * a * T1 * T1
+        w += a * T1
+        th = math.floor(theta / q) * q
+        # counted section means: their increment pairs with the mean current of the two
+        # sections (the STR's triangle weighting of a current constant per section)
+        out.append(ident.step((th - th_prev) / T1, 0.5 * (i + i_prev)))
+        th_prev, i_prev = th, i
+    return out
+
+
+def test_acceleration_form_is_not_biased_by_the_encoder_quantisation():
+    """Errors in variables: the quantisation sits in the acceleration change (the regressor of
+    the seed's (9.52)), so the torque form reads low; the same (9.50) least squares with the
+    error in acceleration units does not (1024 counts, T1 = 5 ms)."""
+    for form in ("torque", "acceleration"):
+        assert _quantised_run(form, q=1e-12)[-1] == pytest.approx(3.0e-4, rel=1e-9)
+    torque, accel = _quantised_run("torque")[M + 2:], _quantised_run("acceleration")[M + 2:]
+    assert np.mean(torque) < 0.95 * 3.0e-4                     # attenuation: 0.92
+    assert np.mean(accel) == pytest.approx(3.0e-4, rel=0.015)  # 0.994
+    with pytest.raises(ParameterError, match="form"):
+        InertiaIdentifier(P.Kt, T1, form="total")
 
 
 def _switch_run(identify: bool, duration: float = 2.0, switch=(0.6, 1.4)):

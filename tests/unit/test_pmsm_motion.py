@@ -179,9 +179,23 @@ def test_pmsm_str_follows_the_flywheel_and_keeps_the_step_response(tmp_path):
     st = _findings(tmp_path, "pmsm_str_inertia_switch", **kw)["str_switch"]["segments"]
     fixed = _findings(tmp_path, "pmsm_str_inertia_switch", identify=False, **kw)["str_switch"]["segments"]
     for g in st:
-        assert g["J_end"] == pytest.approx(g["J_plant"], rel=0.06)
-    assert st[1]["t_within_5pc_after_switch"] < 0.45 and st[2]["t_within_5pc_after_switch"] < 0.45
+        assert g["J_end"] == pytest.approx(g["J_plant"], rel=0.04)
+        assert abs(g["mean_ratio_from_0p3s"] - 1.0) < 0.02      # no quantisation bias (it was 3-7 % low)
+    assert st[1]["t_within_5pc_after_switch"] < 0.3 and st[2]["t_within_5pc_after_switch"] < 0.3
     assert st[1]["overshoot"] < 3.0 < 10.0 < fixed[1]["overshoot"]
+
+
+@pytest.mark.slow
+def test_pmsm_identifier_in_the_seeds_torque_form_reads_low(tmp_path):
+    """The seed's (9.52) puts the least-squares error in torque units, while the encoder's
+    quantisation sits in the acceleration change (its regressor): on the PMSM it reads low;
+    the acceleration form (the STR's default) does not."""
+    kw = dict(t_up=5.0, t_down=6.0, duration=1.0, harmonics=False, cogging=False)
+    seed = _findings(tmp_path, "pmsm_str_inertia_switch", identifier_form="torque", **kw)["str_switch"]["segments"]
+    ours = _findings(tmp_path, "pmsm_str_inertia_switch", **kw)["str_switch"]["segments"]
+    assert len(seed) == len(ours) == 1                         # the switches lie after the end
+    assert seed[0]["mean_ratio_from_0p3s"] < 0.975
+    assert abs(ours[0]["mean_ratio_from_0p3s"] - 1.0) < 0.015
 
 
 def test_dc_dob_on_the_observer_speed_rejects_a_load_step():
@@ -215,11 +229,30 @@ def test_dc_dob_on_the_observer_speed_rejects_a_load_step():
 
 
 @pytest.mark.slow
+def test_dc_dob_on_the_observer_speed_scenario(tmp_path):
+    """dob_observer_speed (DC servo, 1024 counts/rev, g = 2 pi 100, K = 10): the observer-fed
+    DOB has about 0.6 x the current-reference noise of the encoder-fed one and holds the speed
+    under the load, but its dip is larger (the observer's disturbance estimate catches the step
+    a few read-outs late): the gain is in the torque noise, not in the stiffness."""
+    obs = _findings(tmp_path, "dob_observer_speed", duration=0.35)
+    enc = _findings(tmp_path, "dob_observer_speed", duration=0.35, speed_source="encoder")
+    no, ne = obs["motion_noise"], enc["motion_noise"]
+    assert no["window"]["i_ref_spread"] < 0.7 * ne["window"]["i_ref_spread"]
+    assert no["window"]["T_dis_spread"] < 0.7 * ne["window"]["T_dis_spread"]
+    assert no["dip_counted_5ms"] > ne["dip_counted_5ms"] + 2 * 2 * math.pi / (1024 * 0.005)
+    for m in (obs, enc):
+        assert abs(m["dob"]["speed_end"] - 150.0) < 0.5
+        assert m["dob"]["T_dis_after"] == pytest.approx(m["dob"]["expected_after"], abs=0.02)
+    with pytest.raises(ParameterError, match="speed_source"):
+        scenarios.make("dob_observer_speed", speed_source="tacho")
+
+
+@pytest.mark.slow
 def test_pmsm_str_recovers_from_a_flywheel_clutched_in_at_rest(tmp_path):
     """coupling=momentum: the speed drops to a third, which the identifier reads as a tiny inertia
     for a moment; with the PMSM-scaled min_excitation the soft loop still excites it enough to
     come back (with the DC servo's 200 rad/s^2 it stayed stuck at 0.2 J_n)."""
     st = _findings(tmp_path, "pmsm_str_inertia_switch", coupling="momentum", t_up=0.6, t_down=1.2,
                    duration=1.8)["str_switch"]["segments"]
-    assert st[1]["J_end"] == pytest.approx(st[1]["J_plant"], rel=0.08)
-    assert st[2]["J_end"] == pytest.approx(st[2]["J_plant"], rel=0.08)
+    assert st[1]["J_end"] == pytest.approx(st[1]["J_plant"], rel=0.06)
+    assert st[2]["J_end"] == pytest.approx(st[2]["J_plant"], rel=0.06)

@@ -141,7 +141,64 @@ class _CurrentLoop:
         return u + ff
 
 
-class RobustAccelerationController:
+class _MotionCore:
+    """What both motion controllers share on a DC machine: :meth:`step_values`, the
+    machine-agnostic ``current_reference`` of the subclass followed by the IMC current loop
+    (:class:`_CurrentLoop`, back-EMF feed-forward on the loop's own speed feedback)."""
+
+    where = "motion controller"
+    current: _CurrentLoop | None = None
+
+    def _speed_input_name(self) -> str:
+        """How ``y`` is named in an error: the speed ``omega_m`` or the encoder angle ``theta_m``."""
+        return "theta_m"
+
+    def current_reference(self, omega_ref: float, y: float, i_meas: float, i_max: float) -> float:
+        raise NotImplementedError
+
+    def feedback_speed(self) -> float:
+        raise NotImplementedError
+
+    def step_values(self, omega_ref: float, y: float, i_a: float, i_max: float, V_dc: float) -> ControlOutput:
+        """One control period on the DC machine (``current_reference`` + the current loop).
+
+        Parameters
+        ----------
+        omega_ref : float
+            Speed reference [rad/s].
+        y : float
+            The speed input of ``current_reference``: the measured speed ``omega_m`` [rad/s],
+            or the encoder angle ``theta_m`` [rad] where an observer reads it.
+        i_a : float
+            Measured armature current [A].
+        i_max : float
+            Current limit [A], >= 0.
+        V_dc : float
+            DC link [V], > 0.
+
+        Returns
+        -------
+        ControlOutput
+            ``v_ref`` [V] in +-V_dc, ``i_ref`` [A] in +-i_max.
+
+        Raises
+        ------
+        InputError
+            A non-finite input, ``i_max < 0`` or ``V_dc <= 0`` (named).
+        ParameterError
+            The controller has no DC machine (no current loop of its own).
+        """
+        check_finite_inputs(self.where, **{self._speed_input_name(): y})
+        _check_common(omega_ref, 0.0, i_a, i_max, V_dc)
+        if self.current is None:
+            raise ParameterError(f"{self.where}: step_values needs a DC machine's current loop; "
+                                 "use current_reference with the machine's own current control")
+        i_ref = self.current_reference(omega_ref, y, i_a, i_max)
+        v_ref = self.current.step(i_ref, i_a, self.feedback_speed(), V_dc)
+        return ControlOutput(v_ref=v_ref, i_ref=i_ref)
+
+
+class RobustAccelerationController(_MotionCore):
     """Acceleration control with disturbance-torque feedback (seed 001, Figs. 9-19 to 9-21).
 
     Parameters
@@ -186,6 +243,10 @@ class RobustAccelerationController:
     """
 
     kind = "dob"
+    where = "robust acceleration controller"
+
+    def _speed_input_name(self) -> str:
+        return "omega_m" if self.speed_observer is None else "theta_m"
 
     def __init__(self, machine, dt: float, K_v: float = 2.0 * math.pi * 30.0, K_iv: float = 0.0,
                  g: float = 2.0 * math.pi * 200.0, omega_c: float = 2.0 * math.pi * 300.0,
@@ -287,42 +348,9 @@ class RobustAccelerationController:
         self._i_prev = i_ref
         return i_ref
 
-    def step_values(self, omega_ref: float, omega_m: float, i_a: float, i_max: float,
-                    V_dc: float) -> ControlOutput:
-        """One control period (Fig. 9-20 + current loop).
-
-        Parameters
-        ----------
-        omega_ref : float
-            Speed reference [rad/s].
-        omega_m : float
-            Measured speed [rad/s] (``speed_source`` observer: the encoder angle [rad]).
-        i_a : float
-            Measured armature current [A].
-        i_max : float
-            Current limit [A], >= 0.
-        V_dc : float
-            DC link [V], > 0.
-
-        Returns
-        -------
-        ControlOutput
-            ``v_ref`` [V] in +-V_dc, ``i_ref`` [A] in +-i_max.
-
-        Raises
-        ------
-        InputError
-            A non-finite input, ``i_max < 0`` or ``V_dc <= 0`` (named).
-        ParameterError
-            The controller has no DC machine (no current loop of its own).
-        """
-        _check_common(omega_ref, omega_m, i_a, i_max, V_dc)
-        if self.current is None:
-            raise ParameterError("robust acceleration controller: step_values needs a DC machine's current loop; "
-                                 "use current_reference with the machine's own current control")
-        i_ref = self.current_reference(omega_ref, omega_m, i_a, i_max)
-        v_ref = self.current.step(i_ref, i_a, self.omega_fb, V_dc)
-        return ControlOutput(v_ref=v_ref, i_ref=i_ref)
+    def feedback_speed(self) -> float:
+        """The speed [rad/s] of the period the loop runs on (encoder or observer)."""
+        return self.omega_fb
 
     def describe(self) -> dict[str, Any]:
         """Settings for the experiment description."""
@@ -338,14 +366,15 @@ class RobustAccelerationController:
         return d
 
 
-class SelfTuningSpeedController:
+class SelfTuningSpeedController(_MotionCore):
     """STR speed control based on inertia identification (seed 001, Fig. 9-23).
 
     Every control period ``T2 = dt`` the instantaneous speed observer (eqs. (9.41)-(9.47))
     gives the speed from the encoder angle read every ``T1 = K dt``; a two-degree-of-freedom
     PI speed controller on that speed feeds the IMC current loop. At every read-out the
-    inertia identifier (eqs. (9.48)-(9.53)) takes the observed speed and the mean current
-    reference of the section, and the speed PI is re-designed for :math:`\\hat J`
+    inertia identifier (eqs. (9.48)-(9.53), least squares in acceleration units by default:
+    ``identifier_form``) takes the counted section-mean speeds and the matching mean measured
+    current (:meth:`_identify`), and the speed PI is re-designed for :math:`\\hat J`
     (:meth:`~drive_control.dc_cascade.CascadeGains.design` pole placement: double pole at
     :math:`-\\omega_s` whatever the inertia). With ``adapt_observer`` the observer's model
     inertia follows :math:`\\hat J` as well.
@@ -384,14 +413,21 @@ class SelfTuningSpeedController:
         10 J_n)``: below ``B_n/(2 omega_s)`` the pole placement has no solution (a speed jolt
         the identifier reads as a tiny inertia, e.g. a flywheel clutched in at rest, must
         not stop the controller).
+    identifier_form : str
+        Which side of (9.50) the identifier's least squares puts the error on
+        (:data:`~drive_estimators.inertia_identifier.IDENTIFIER_FORMS`): ``"acceleration"``
+        (default: the encoder's quantisation sits in the acceleration change; the PMSM's
+        :math:`\\hat J` read 3-7 % low with the seed's form) or ``"torque"`` (the seed's (9.52)).
     """
 
     kind = "str"
+    where = "self-tuning speed controller"
 
     def __init__(self, machine, dt: float, K: int = 50, M: int = 50, angle_resolution: float = 0.0,
                  omega_s: float = 2.0 * math.pi * 10.0, omega_c: float = 2.0 * math.pi * 300.0,
                  pole: float = 0.6, identify: bool = True, adapt_observer: bool = True,
-                 J_bounds: tuple[float, float] | None = None, min_excitation: float = 200.0):
+                 J_bounds: tuple[float, float] | None = None, min_excitation: float = 200.0,
+                 identifier_form: str = "acceleration"):
         from drive_estimators.inertia_identifier import InertiaIdentifier
         from drive_estimators.instantaneous_speed_observer import InstantaneousSpeedObserver
 
@@ -414,7 +450,8 @@ class SelfTuningSpeedController:
                                  f"{J_feasible:.4g} kg m^2, where no speed PI places the poles at -omega_s")
         self.identifier = InertiaIdentifier(m.K_tn, self.observer.T1, M, J_init=m.J_n, J_min=lo, J_max=hi,
                                             min_excitation=positive_parameter(where, "min_excitation",
-                                                                              min_excitation) ** 2)
+                                                                              min_excitation) ** 2,
+                                            form=identifier_form)
         self.omega_c = positive_parameter(where, "omega_c", omega_c)
         dc = _dc_params(machine)
         self.current = _CurrentLoop(dc, self.omega_c, self.dt) if dc is not None else None
@@ -457,7 +494,10 @@ class SelfTuningSpeedController:
 
         The speed samples are the counted section means
         :math:`\\bar\\omega[m] = (\\theta[m] - \\theta[m-1])/T_1` (exact up to one count, whatever
-        the inertia; the observer's speed is biased while its :math:`J_n` is wrong). Their
+        the inertia). The observer's speed is model-based: fed with it (its section mean, or
+        its speed at the read-outs) the identifier confirms the observer's own inertia, and
+        with the observer adapted to :math:`\\hat J` the estimate ran away to ``J_min`` after
+        the PMSM's 3 J_n switch (docs/motion_observers.md, section 4). Their
         increment is :math:`J(\\bar\\omega[m] - \\bar\\omega[m-1]) = \\int \\Lambda(t)(K_t i -
         T_{dis})dt` with :math:`\\Lambda` the triangle over the last two sections (peak 1 at
         :math:`t_{m-1}`), so the current paired with it is the triangle-weighted mean
@@ -488,41 +528,9 @@ class SelfTuningSpeedController:
         """The identified inertia [kg m^2]."""
         return self.identifier.J
 
-    def step_values(self, omega_ref: float, theta_m: float, i_a: float, i_max: float,
-                    V_dc: float) -> ControlOutput:
-        """One control period ``T2`` on the DC machine (:meth:`current_reference` + current loop).
-
-        Parameters
-        ----------
-        omega_ref : float
-            Speed reference [rad/s].
-        theta_m : float
-            Encoder angle [rad] (read by the observer every ``T1``).
-        i_a : float
-            Measured armature current [A].
-        i_max : float
-            Current limit [A], >= 0.
-        V_dc : float
-            DC link [V], > 0.
-
-        Returns
-        -------
-        ControlOutput
-            ``v_ref`` [V], ``i_ref`` [A].
-
-        Raises
-        ------
-        ParameterError
-            The controller has no DC machine (no current loop of its own).
-        """
-        check_finite_inputs("self-tuning speed controller", theta_m=theta_m)
-        _check_common(omega_ref, 0.0, i_a, i_max, V_dc)
-        if self.current is None:
-            raise ParameterError("self-tuning speed controller: step_values needs a DC machine's current loop; "
-                                 "use current_reference with the machine's own current control")
-        i_ref = self.current_reference(omega_ref, theta_m, i_a, i_max)
-        v_ref = self.current.step(i_ref, i_a, self.omega_hat, V_dc)
-        return ControlOutput(v_ref=v_ref, i_ref=i_ref)
+    def feedback_speed(self) -> float:
+        """The observer's speed [rad/s] of the period (the speed PI's feedback)."""
+        return self.omega_hat
 
     def current_reference(self, omega_ref: float, theta_m: float, i_meas: float, i_max: float) -> float:
         """The torque-current reference of period ``T2`` (Fig. 9-23), machine-agnostic.
@@ -587,7 +595,7 @@ class SelfTuningSpeedController:
                 "pole": o.pole, "gamma1": o.gamma1, "gamma2": o.gamma2, "omega_s": self.omega_s,
                 "omega_c": self.omega_c, "identify": self.identify,
                 "adapt_observer": self.adapt_observer, "J_n": self.model.J_n, "K_tn": self.model.K_tn,
-                "min_excitation": self.identifier.min_excitation ** 0.5}
+                "min_excitation": self.identifier.min_excitation ** 0.5, "identifier_form": self.identifier.form}
 
 
 MOTION_CONTROLLER_KINDS = ("dob", "str")

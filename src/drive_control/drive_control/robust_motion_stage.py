@@ -135,7 +135,7 @@ class RobustMotionStage(Stage):
     def core_speed(self) -> float:
         """The motion core's speed feedback of the period [rad/s] (encoder speed or observer)."""
         c = self.core
-        return c.omega_hat if self.kind == "str" else c.omega_fb
+        return c.feedback_speed()
 
     def step(self, k, t_ns, inputs):
         cur = inputs["phase_currents"]

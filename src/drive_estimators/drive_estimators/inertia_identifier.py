@@ -24,6 +24,24 @@ replaced by the newest)
     \\hat J[m] = K_{tn}\\,\\frac{\\sum_{j=m-M+1}^{m}\\Delta\\dot\\omega[j]\\,\\Delta i[j]}
                               {\\sum_{j=m-M+1}^{m}\\Delta\\dot\\omega[j]^2} .
 
+Which side carries the error (``form``, an addition to the seed). (9.51) puts the equation
+error in torque units, i.e. it treats :math:`\\Delta\\dot\\omega` as exact and
+:math:`\\Delta T_{dis}` as the noise. With an encoder the dominant error is the quantisation
+of the position, which the acceleration change (a third difference of read positions over
+:math:`T_1^2`) carries: noise on the *regressor*, which the least squares (9.52) cannot tell
+from signal, so :math:`\\sum\\Delta\\dot\\omega^2` grows and :math:`\\hat J` reads low
+(errors in variables; on the PMSM of the rig 3-7 % low at 4096 counts, 1.0001 J_n at
+2^20 counts). ``form="acceleration"`` minimises the same equation (9.50) written per unit
+inertia, :math:`\\sum (\\Delta\\dot\\omega - (K_{tn}/J)\\Delta i)^2 \\to \\min`, whose
+error is the acceleration's (quantisation and :math:`\\Delta T_{dis}/J` alike):
+
+.. math::
+
+    \\hat J[m] = K_{tn}\\,\\frac{\\sum \\Delta i[j]^2}{\\sum \\Delta\\dot\\omega[j]\\,\\Delta i[j]} ,
+
+unbiased by noise on the position; only noise on the (section-averaged) current biases it
+(high). ``form="torque"`` is the seed's (9.52) as printed.
+
 Samples. :meth:`InertiaIdentifier.step` takes, at each read-out ``t_m``, the speed
 :math:`\\omega[m]` (from the instantaneous speed observer or any estimate) and the mean
 torque current over the section that ended, :math:`\\bar i[m]` over
@@ -38,7 +56,10 @@ part, e.g. :math:`B_n\\omega`, from the torque before the differences.
 
 Excitation: the estimate needs acceleration changes (speed-reference steps, a
 triangular speed, ...). While the window's :math:`\\sum\\Delta\\dot\\omega^2` is below
-``min_excitation * M`` the previous estimate is held; estimates are clipped to
+``min_excitation * M`` the previous estimate is held (``form="acceleration"``: also while
+the acceleration changes the current explains, :math:`(K_{tn}/\\hat J)^2\\sum\\Delta i^2`,
+are below it, or :math:`\\sum\\Delta\\dot\\omega\\Delta i \\le 0`: a window of position
+noise alone must not divide by a vanishing correlation); estimates are clipped to
 ``[J_min, J_max]``.
 """
 
@@ -50,7 +71,10 @@ from drive_core.errors import ParameterError
 
 from .disturbance_observer import check_finite_inputs, positive_parameter
 
-__all__ = ["InertiaIdentifier"]
+__all__ = ["InertiaIdentifier", "IDENTIFIER_FORMS"]
+
+#: which side of (9.50) the least squares puts the error on: the seed's torque (9.52) or the acceleration
+IDENTIFIER_FORMS = ("torque", "acceleration")
 
 
 class InertiaIdentifier:
@@ -71,6 +95,9 @@ class InertiaIdentifier:
     min_excitation : float
         Least mean :math:`\\Delta\\dot\\omega^2` over the window [(rad/s^2)^2] for an update;
         default :math:`(200\\,\\mathrm{rad/s^2})^2`.
+    form : str
+        ``"torque"``: the seed's (9.52), error in torque units; ``"acceleration"``: the
+        error in acceleration units (unbiased by the encoder's quantisation; module docstring).
 
     Attributes
     ----------
@@ -82,7 +109,7 @@ class InertiaIdentifier:
 
     def __init__(self, K_tn: float, T1: float, M: int = 50, J_init: float = 1.0,
                  J_min: float | None = None, J_max: float | None = None,
-                 min_excitation: float = 200.0 ** 2):
+                 min_excitation: float = 200.0 ** 2, form: str = "torque"):
         where = "inertia identifier"
         self.K_tn = positive_parameter(where, "K_tn", K_tn)
         self.T1 = positive_parameter(where, "T1", T1)
@@ -99,6 +126,9 @@ class InertiaIdentifier:
                 or not (0.0 <= min_excitation < math.inf):
             raise ParameterError(f"{where} min_excitation: must be finite and >= 0, got {min_excitation!r}")
         self.min_excitation = float(min_excitation)
+        if form not in IDENTIFIER_FORMS:
+            raise ParameterError(f"{where} form: one of {', '.join(IDENTIFIER_FORMS)}, got {form!r}")
+        self.form = form
         self.reset()
 
     def reset(self) -> None:
@@ -111,6 +141,7 @@ class InertiaIdentifier:
         self._count = 0
         self._S_wi = 0.0
         self._S_ww = 0.0
+        self._S_ii = 0.0
         self._w_prev = None
         self._a_prev = None
         self._i_prev = None
@@ -156,6 +187,7 @@ class InertiaIdentifier:
         # sliding window (9.53): replace the oldest pair by the newest
         self._S_wi += dw * di - self._dw[p] * self._di[p]
         self._S_ww += dw * dw - self._dw[p] * self._dw[p]
+        self._S_ii += di * di - self._di[p] * self._di[p]
         self._dw[p], self._di[p] = dw, di
         self._pos = (p + 1) % self.M
         self._count = min(self._count + 1, self.M)
@@ -163,8 +195,16 @@ class InertiaIdentifier:
             # re-sum once per window: no drift of the running sums
             self._S_wi = math.fsum(x * y for x, y in zip(self._dw, self._di))
             self._S_ww = math.fsum(x * x for x in self._dw)
-        if self._count == self.M and self._S_ww > self.min_excitation * self.M:
+            self._S_ii = math.fsum(x * x for x in self._di)
+        threshold = self.min_excitation * self.M
+        if self._count < self.M or not self._S_ww > threshold:
+            return self.J
+        if self.form == "torque":
             J = self.K_tn * self._S_wi / self._S_ww          # (9.52)
-            self.J = min(max(J, self.J_min), self.J_max)
-            self.n_updates += 1
+        elif self._S_wi > 0.0 and (self.K_tn / self.J) ** 2 * self._S_ii > threshold:
+            J = self.K_tn * self._S_ii / self._S_wi          # (9.50) per unit inertia
+        else:
+            return self.J
+        self.J = min(max(J, self.J_min), self.J_max)
+        self.n_updates += 1
         return self.J

@@ -234,6 +234,8 @@ def _str_switch(scenario, rec, t, w, cfg, out):
     segments = []
     for a, b in zip(edges, edges[1:]):
         s = (est.t >= a) & (est.t < b)
+        if not np.any(s):
+            continue            # a switch after the end of the recording
         J_seg = float(J_true[s][-1])
         err = est.z[s] / J_seg - 1.0
         outside = np.nonzero(np.abs(err) > 0.05)[0]
@@ -254,6 +256,7 @@ def _str_switch(scenario, rec, t, w, cfg, out):
             "J_end": _mean(est.t, est.z, min(b, est.t[-1]) - 0.05, b),
             "t_within_5pc_after_switch": t_within - a,
             "max_error_from_0p3s": float(np.max(np.abs(est.z[late] / J_seg - 1.0))) if np.any(late) else float("nan"),
+            "mean_ratio_from_0p3s": float(np.mean(est.z[late] / J_seg)) if np.any(late) else float("nan"),
             "t_half_after_switch": float(t_seg[cross[0]] - a) if len(cross) else float("nan"),
             "overshoot": float(max(over)) if over else float("nan")})
     out["metrics"]["str_switch"] = {"J_n": cfg["J_n"], "segments": segments}
@@ -263,7 +266,8 @@ def _str_switch(scenario, rec, t, w, cfg, out):
         out["lines"].append(
             f"{g['t_start']:.2f}-{g['t_end']:.2f} s, plant {g['J_plant']:.4g} kg m^2: identified {g['J_end']:.4g} "
             f"({(g['J_end'] / g['J_plant'] - 1) * 100:+.1f} %) at the end, {when}, max error "
-            f"{g['max_error_from_0p3s'] * 100:.1f} % from 0.3 s on; upward steps overshoot by {g['overshoot']:.2f} rad/s")
+            f"{g['max_error_from_0p3s'] * 100:.1f} % (mean {(g['mean_ratio_from_0p3s'] - 1) * 100:+.1f} %) from 0.3 s on; "
+            f"upward steps overshoot by {g['overshoot']:.2f} rad/s")
     path = getattr(rec, "path", None)
     if path is not None:
         from pathlib import Path
@@ -581,11 +585,12 @@ def plot_instantaneous_speed(rec, out_png, K: int, window=(0.15, 0.19), core: di
     return Path(out_png)
 
 
-def plot_observer_tradeoff(points: list, traces: dict, out_png, t_load: float = 0.25):
+def plot_observer_tradeoff(points: list, traces: dict, out_png, t_load: float = 0.25, title: str | None = None):
     """The DOB on the observer's speed against the DOB on the encoder's (a low-resolution encoder):
-    (left) the load step's dip against the steady torque-current noise of each run in
-    ``points`` (dicts with ``label``, ``source``, ``g``, ``K``, ``dip``, ``noise``); (right)
-    ``i_q*`` and the 5 ms counted speed of the recordings ``traces`` ({label: (scenario, Recording)})."""
+    (left, when ``points`` is not empty) the load step's dip against the steady torque-current
+    noise of each run in ``points`` (dicts with ``label``, ``source``, ``g``, ``K``, ``dip``,
+    ``noise``); (right) the torque-current reference (:func:`torque_current_reference`) and the
+    5 ms counted speed of the recordings ``traces`` ({label: (scenario, Recording)})."""
     from pathlib import Path
 
     import matplotlib
@@ -593,8 +598,11 @@ def plot_observer_tradeoff(points: list, traces: dict, out_png, t_load: float = 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (ax, bx, cx) = plt.subplots(1, 3, figsize=(14, 4.2))
-    for src, mk in (("encoder", "s-"), ("observer", "o-")):
+    if points:
+        fig, (ax, bx, cx) = plt.subplots(1, 3, figsize=(14, 4.2))
+    else:
+        fig, (bx, cx) = plt.subplots(1, 2, figsize=(11, 4.2))
+    for src, mk in (("encoder", "s-"), ("observer", "o-")) if points else ():
         for K in sorted({p["K"] for p in points if p["source"] == src}):
             ps = sorted((p for p in points if p["source"] == src and p["K"] == K), key=lambda p: p["g"])
             lab = "encoder 1 ms window speed" if src == "encoder" else f"observer speed, T1 = {K * 0.1:g} ms"
@@ -602,9 +610,10 @@ def plot_observer_tradeoff(points: list, traces: dict, out_png, t_load: float = 
             for p in ps:
                 ax.annotate(f"g={p['g']:.0f}", (p["noise"], p["dip"]), fontsize=6, xytext=(3, 3),
                             textcoords="offset points")
-    ax.set_xlabel("torque-current reference spread in steady state [A]")
-    ax.set_ylabel("load-step dip (speed counted over 5 ms) [rad/s]")
-    ax.set_title("dip against torque noise (lower left is better)", fontsize=9)
+    if points:
+        ax.set_xlabel("torque-current reference spread in steady state [A]")
+        ax.set_ylabel("load-step dip (speed counted over 5 ms) [rad/s]")
+        ax.set_title("dip against torque noise (lower left is better)", fontsize=9)
     for label, (sc, rec) in traces.items():
         ti, i_ref = torque_current_reference(sc, rec)
         s = (ti >= t_load - 0.05) & (ti < t_load + 0.1)
@@ -613,15 +622,15 @@ def plot_observer_tradeoff(points: list, traces: dict, out_png, t_load: float = 
         w5 = counted_speed(sh, 0.005)
         s = (sh.t >= t_load - 0.05) & (sh.t < t_load + 0.1)
         cx.plot((sh.t[s] - t_load) * 1e3, w5[s], lw=1, label=label)
-    bx.set_ylabel("i_q* [A]")
+    bx.set_ylabel("torque-current reference (i_q* / i_a*) [A]")
     cx.set_ylabel("speed counted over 5 ms [rad/s]")
     for a in (bx, cx):
         a.set_xlabel("time after the load step [ms]")
-    for a in (ax, bx, cx):
+    for a in ((ax, bx, cx) if points else (bx, cx)):
         a.grid(True, alpha=0.3)
         a.legend(fontsize=7)
-    fig.suptitle("PMSM, 1024 counts/rev: DOB acceleration control on the instantaneous speed observer's speed "
-                 "vs the encoder's (seed 001 §9.4.2)", fontsize=10)
+    fig.suptitle(title or "PMSM, 1024 counts/rev: DOB acceleration control on the instantaneous speed observer's "
+                          "speed vs the encoder's (seed 001 §9.4.2)", fontsize=10)
     fig.tight_layout()
     fig.savefig(Path(out_png), dpi=80)
     plt.close(fig)
@@ -656,16 +665,12 @@ def observer_tradeoff_runs(tmp, encoder_g=(20.0, 60.0, _G30, 377.0),
 def write_pmsm_figures(out_dir) -> list:
     """Run the PMSM motion experiments composed and write their figures into ``out_dir``."""
     import math
-    import tempfile
-    from pathlib import Path
 
     from . import scenarios
     from .bagio import read_bag
     from .experiment import run_composed
 
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix="motion_pmsm_figures_"))
+    out_dir, tmp = _figure_dirs(out_dir, "motion_pmsm_figures_")
     recs = {}
     for label, params in (("acceleration control with DOB feedback", {}),
                           ("the same loop without DOB feedback", {"dob_feedback": False}),
@@ -684,13 +689,8 @@ def write_pmsm_figures(out_dir) -> list:
                                       window=(0.15, 0.19),
                                       title="PMSM, 1024 counts/rev: observer (9.41)-(9.47) vs plain counting",
                                       subtitle="rig recording (pmsm_instantaneous_speed, FOC on the 1 ms encoder speed)")]
-    runs = []
-    for identify in (True, False):
-        sc = scenarios.make("pmsm_str_inertia_switch", identify=identify)
-        bag = tmp / f"pmsm_str_inertia_switch-{identify}"
-        run_composed(sc, bag)
-        runs.append(recording_switch_run(sc, read_bag(bag)))
-    files.append(plot_inertia_switch(runs[0], runs[1], out_dir / "motion_pmsm_inertia_switch.png",
+    files.append(plot_inertia_switch(*_switch_recordings(tmp, "pmsm_str_inertia_switch"),
+                                     out_dir / "motion_pmsm_inertia_switch.png",
                                      title="PMSM: inertia identification and STR over the FOC's current loop, "
                                            "J_n -> 3 J_n -> J_n (seed 001 Fig. 9-24; pmsm_str_inertia_switch)"))
     points = observer_tradeoff_runs(tmp)
@@ -706,16 +706,11 @@ def write_pmsm_figures(out_dir) -> list:
 
 def write_figures(out_dir) -> list:
     """Run the motion experiments composed and write the docs' figures into ``out_dir``."""
-    import tempfile
-    from pathlib import Path
-
     from . import scenarios
     from .bagio import read_bag
     from .experiment import run_composed
 
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix="motion_figures_"))
+    out_dir, tmp = _figure_dirs(out_dir, "motion_figures_")
     recs = {}
     for label, name, params in (("acceleration control with DOB feedback", "dob_load_step", {}),
                                 ("the same loop without DOB feedback", "dob_load_step", {"dob_feedback": False}),
@@ -731,19 +726,41 @@ def write_figures(out_dir) -> list:
              plot_inertia_switch(*_switch_recordings(tmp), out_dir / "motion_inertia_switch.png",
                                  title="Inertia identification and STR, J_n -> 3 J_n -> J_n "
                                        "(seed 001 Fig. 9-24; rig recording, str_inertia_switch)")]
+    traces = {}
+    for src in ("encoder", "observer"):
+        sc = scenarios.make("dob_observer_speed", speed_source=src)
+        bag = tmp / f"dob_observer_speed-{src}"
+        run_composed(sc, bag)
+        traces[f"{src} speed" + (" (T1 = 1 ms)" if src == "observer" else " (1 ms window)")] = (sc, read_bag(bag))
+    files.append(plot_observer_tradeoff(
+        [], traces, out_dir / "motion_dob_observer.png",
+        t_load=scenarios.parameters("dob_observer_speed")["t_load"],
+        title="DC servo, 1024 counts/rev, g = 2 pi 100 rad/s: the DOB on the instantaneous speed observer's "
+              "speed vs the encoder's"))
     return files
 
 
-def _switch_recordings(tmp) -> tuple:
-    """The ``str_inertia_switch`` recordings, self-tuned and with fixed gains, as plot arrays."""
+def _figure_dirs(out_dir, prefix: str) -> tuple:
+    """``(out_dir, tmp)``: the figures' directory (created) and a fresh one for the bags."""
+    import tempfile
+    from pathlib import Path
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    return out_dir, Path(tempfile.mkdtemp(prefix=prefix))
+
+
+def _switch_recordings(tmp, name: str = "str_inertia_switch") -> tuple:
+    """The recordings of the inertia-switch scenario ``name`` (``str_inertia_switch`` or
+    ``pmsm_str_inertia_switch``), self-tuned and with fixed gains, as plot arrays."""
     from . import scenarios
     from .bagio import read_bag
     from .experiment import run_composed
 
     runs = []
     for identify in (True, False):
-        sc = scenarios.make("str_inertia_switch", identify=identify)
-        bag = tmp / f"str_inertia_switch-{identify}"
+        sc = scenarios.make(name, identify=identify)
+        bag = tmp / f"{name}-{identify}"
         run_composed(sc, bag)
         runs.append(recording_switch_run(sc, read_bag(bag)))
     return runs[0], runs[1]

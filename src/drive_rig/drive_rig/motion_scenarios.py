@@ -5,7 +5,8 @@ rig's experiments): the DC experiments ``dob_load_step``, ``instantaneous_speed`
 ``str_inertia_switch`` on seed 003's PMSM (``grcar_pmac``), with the FOC's current control
 as the inner loop of the machine-agnostic motion cores (:mod:`drive_control.robust_motion`,
 :mod:`drive_control.robust_motion_stage`), and the DOB fed by the instantaneous speed
-observer on a low-resolution encoder (``speed_source``).
+observer on a low-resolution encoder (``speed_source``), on the PMSM
+(``pmsm_dob_observer_speed``) and on the DC servo (``dob_observer_speed``).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import math
 from drive_core.errors import ParameterError
 from drive_core.machines import load_machine_with_overrides
 
-from .scenarios import EXECUTABLES, NodeSpec, Scenario, _args, pmsm_speed_step, scenario
+from .scenarios import EXECUTABLES, NodeSpec, Scenario, _args, dob_load_step, pmsm_speed_step, scenario
 
 CONTROLLERS = ("dob", "foc")
 
@@ -137,7 +138,7 @@ def pmsm_instantaneous_speed(speed: float = 100.0, load: float = 3.0, t_load: fl
 def pmsm_str_inertia_switch(factor: float = 3.0, t_up: float = 1.0, t_down: float = 2.0, identify: bool = True,
                             coupling: str = "speed", low: float = 100.0, high: float = 150.0, period: float = 0.2,
                             load: float = 1.0, K: int = 50, M: int = 50, omega_s: float = 2 * math.pi * 10.0,
-                            min_excitation: float = 20.0,
+                            min_excitation: float = 20.0, identifier_form: str = "acceleration",
                             harmonics: bool = True, cogging: bool = True, duration: float = 3.0, dt: float = 1e-4,
                             seed: int = 0, machine: str = "grcar_pmac") -> Scenario:
     """Seed 001 Fig. 9-24 on the PMSM: the plant's inertia switches J_n -> factor x J_n (t_up) -> J_n (t_down) under self-tuning speed control over the FOC's current loop.
@@ -152,6 +153,9 @@ def pmsm_str_inertia_switch(factor: float = 3.0, t_up: float = 1.0, t_down: floa
     least rms acceleration change for an update: the DC servo's 200 scaled to the PMSM's
     acceleration per ampere (``k_t/J_n`` 32 times smaller), rounded up to 20; with 200 a
     flywheel clutched in at rest (``coupling`` momentum) dead-locks the STR (docs/motion_observers.md).
+    ``identifier_form`` acceleration (default) or torque: the least squares of (9.50) with the
+    error in acceleration units (unbiased by the encoder's quantisation) or the seed's (9.52)
+    in torque units (reads 3-7 % low here).
     """
     if not 0.0 < t_up < t_down:
         raise ParameterError(f"scenario pmsm_str_inertia_switch: need 0 < t_up < t_down, got {t_up!r}, {t_down!r}")
@@ -173,7 +177,8 @@ def pmsm_str_inertia_switch(factor: float = 3.0, t_up: float = 1.0, t_down: floa
                                       "J_extra_coupling": coupling})
     nodes["controller"] = _motion_controller(dt, machine, "str", {"K": K, "M": M, "identify": identify,
                                                                   "omega_s": omega_s,
-                                                                  "min_excitation": min_excitation})
+                                                                  "min_excitation": min_excitation,
+                                                                  "identifier_form": identifier_form})
     return Scenario(name="pmsm_str_inertia_switch",
                     title=f"PMSM self-tuning speed control, plant inertia J_n -> {factor:g} J_n -> J_n "
                           f"({'identified' if identify else 'fixed nominal gains'}), T1 = {K * dt * 1e3:g} ms, M = {M}",
@@ -204,3 +209,46 @@ def pmsm_dob_observer_speed(speed_source: str = "observer", encoder_cpr: int = 1
                     title=f"PMSM DOB acceleration control on the {src}, {encoder_cpr} counts/rev, g = {g:.0f} rad/s, "
                           f"load step {load:g} N m",
                     duration=duration, nodes=base.nodes, parameters=args, analysis=base.analysis)
+
+
+@scenario
+def dob_observer_speed(speed_source: str = "observer", encoder_cpr: int = 1024, K: int = 10,
+                       g: float = 2 * math.pi * 100.0, K_v: float = 2 * math.pi * 30.0, speed: float = 150.0,
+                       load: float = 1.0, t_load: float = 0.25, duration: float = 0.4, dt: float = 1e-4,
+                       seed: int = 0, machine: str = "festo_emms_as_70") -> Scenario:
+    """Seed 001 §9.4.2 on the DC servo: the DOB acceleration controller fed by the instantaneous speed observer on a 1024-count encoder (-p speed_source=encoder: on the encoder's 1 ms window speed).
+
+    ``dob_load_step`` (P speed controller ``K_v`` -> acceleration reference -> ``J_n/K_tn``
+    + DOB estimate, cut-off ``g``) with a low-resolution encoder (``encoder_cpr`` on every
+    node) and the DOB and the speed controller on the observer's speed every ``dt`` (encoder
+    angle read every ``K dt``, eqs. (9.41)-(9.47)) or on the encoder's windowed speed (one
+    quantum = 2 pi/(cpr 1 ms) = 6.1 rad/s at 1024 counts). Speed ramped to ``speed`` over
+    50 ms, ``load`` N m stepped on at ``t_load``. The analysis ``motion_noise`` gives the
+    current-reference noise in steady state and the load step's dip on the speed counted over
+    5 ms; the DC counterpart of ``pmsm_dob_observer_speed``.
+    """
+    args = _args()
+    if speed_source not in ("encoder", "observer"):
+        raise ParameterError(f"scenario dob_observer_speed: speed_source must be encoder or observer, "
+                             f"got {speed_source!r}")
+    if not 0.15 < t_load < duration - 0.05:
+        raise ParameterError(f"scenario dob_observer_speed: need 0.15 s < t_load < duration - 0.05 s, got "
+                             f"t_load = {t_load!r}, duration = {duration!r}")
+    base = dob_load_step(speed=speed, load=load, t_load=t_load, g=g, K_v=K_v, duration=duration, dt=dt,
+                         seed=seed, machine=machine)
+    nodes = dict(base.nodes)
+    c = nodes["controller"]
+    settings = {**json.loads(c.config["settings"]), "speed_source": speed_source, "K": K}
+    nodes["controller"] = NodeSpec(c.package, c.executable, c.stage,
+                                   config={**c.config, "settings": json.dumps(settings)})
+    nodes = _with_encoder(nodes, encoder_cpr)
+    src = (f"instantaneous speed observer (T1 = {K * dt * 1e3:g} ms)" if speed_source == "observer"
+           else "encoder 1 ms window speed")
+    return Scenario(name="dob_observer_speed",
+                    title=f"DC servo DOB acceleration control on the {src}, {encoder_cpr} counts/rev, "
+                          f"g = {g:.0f} rad/s, load step {load:g} N m",
+                    duration=duration, nodes=nodes, parameters=args,
+                    analysis={"load_step": {"t0": t_load, "load": load, "speed": speed},
+                              "dob": {"t0": t_load, "load": load},
+                              "motion_noise": {"t0": t_load, "window": [max(0.1, t_load - 0.1), t_load],
+                                               "window_after": [t_load + 0.08, duration], "K": K}})
