@@ -94,12 +94,22 @@ def _check(f: dataclasses.Field, value: Any, where: str):
     return value
 
 
+#: copper resistance temperature coefficient at 20 degC [1/K] (the DC winding's default)
+ALPHA_COPPER_DC = 3.93e-3
+
+
 @dataclass(frozen=True)
 class DCMachineParams(_Validated):
     """Separately/permanently excited DC machine (seed 002, eqs. (1)-(2)).
 
-    ``v_a = R i_a + L di_a/dt + Ke omega_m``;
+    ``v_a = R_w i_a + L di_a/dt + Ke omega_m``;
     ``J domega_m/dt = Kt i_a - B omega_m - T_friction - T_load``.
+
+    Optional winding thermal network (issue 5, "winding-resistance drift with temperature
+    through a thermal network"; first-order, the stator node of seed 000 eq. (2) with the
+    resistance law of its §III.A): ``C_w dtheta_w/dt = R_w i_a^2 - G_wa theta_w``,
+    ``R_w = R (1 + alpha_cu theta_w)``, ``theta_w`` the winding temperature rise over the
+    start (ambient) temperature [K]. Off (``R_w = R``) unless ``C_w`` and ``G_wa`` are given.
     """
 
     R: float = _param("ohm", ">0", "armature resistance")
@@ -110,12 +120,36 @@ class DCMachineParams(_Validated):
     B: float = _param("N m s/rad", ">=0", "viscous friction coefficient")
     T_coulomb: float = _param("N m", ">=0", "Coulomb (sliding) friction torque", 0.0)
     T_static: float = _param("N m", ">=0", "static (breakaway) friction torque, >= T_coulomb", 0.0)
+    # winding thermal network (optional; absent = R constant, the seed's model)
+    C_w: float | None = _param("J/K", ">0", "winding heat capacity of the first-order winding thermal "
+                               "network; R is the resistance at the start (ambient) temperature", None)
+    G_wa: float | None = _param("W/K", ">=0", "winding-to-ambient thermal conductance (with C_w)", None)
+    alpha_cu: float | None = _param("1/K", ">=0", "copper resistance temperature coefficient (with C_w; "
+                                    f"default {ALPHA_COPPER_DC})", None)
 
     def _check_relations(self, section: str) -> None:
         if self.T_static and self.T_static < self.T_coulomb:
             raise ParameterError(
                 f"{section}.T_static: breakaway torque {self.T_static} N m must be >= "
                 f"T_coulomb {self.T_coulomb} N m (or 0 to mean equal)")
+        if (self.C_w is None) != (self.G_wa is None):
+            raise ParameterError(
+                f"{section}: the winding thermal network needs both C_w [J/K] and G_wa [W/K] "
+                f"(got C_w = {self.C_w!r}, G_wa = {self.G_wa!r})")
+        if self.alpha_cu is not None and self.C_w is None:
+            raise ParameterError(f"{section}.alpha_cu: given without the winding thermal network "
+                                 f"(C_w, G_wa), where it would have no effect")
+
+    @property
+    def thermal(self) -> bool:
+        """The winding thermal network is on (``C_w`` and ``G_wa`` given)."""
+        return self.C_w is not None
+
+    @property
+    def alpha_w(self) -> float:
+        """Copper temperature coefficient the thermal network uses [1/K] (``alpha_cu`` or
+        the default :data:`ALPHA_COPPER_DC`)."""
+        return ALPHA_COPPER_DC if self.alpha_cu is None else self.alpha_cu
 
     @property
     def T_breakaway(self) -> float:

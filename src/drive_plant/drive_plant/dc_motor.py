@@ -47,6 +47,13 @@ integration continues from the event with the new mode for the rest of the subst
 the shaft is stuck, the electrical equation is the scalar ``L di/dt = v - R i`` and is
 solved exactly. The integrator is compiled (:func:`drive_plant.plant_kernels.motor_advance`,
 numba, IEEE arithmetic); :class:`DCMotor` validates and keeps the state.
+
+Winding thermal network (optional, ``C_w`` and ``G_wa`` in the machine parameters; issue 5):
+``C_w dtheta_w/dt = R_w i_a^2 - G_wa theta_w``, ``R_w = R (1 + alpha_cu theta_w)`` (seed 000
+eq. (2), one node, with its copper resistance law), advanced once per call of
+:meth:`DCMotor.advance` (or plant period) after the electromechanical integration, which uses
+the ``R_w`` of the interval's start (:func:`drive_plant.plant_kernels.winding_advance`). Off,
+the model and its arithmetic are exactly those without it.
 """
 
 from __future__ import annotations
@@ -56,7 +63,7 @@ import math
 from drive_core.errors import InputError, ParameterError
 from drive_core.machines import DCMachineParams
 
-from .plant_kernels import motor_advance, motor_parameters
+from .plant_kernels import motor_advance, motor_parameters, winding_advance
 
 
 
@@ -102,6 +109,12 @@ class DCMotor:
         ``T_breakaway = max(T_static, T_coulomb)``).
     i_a, omega_m, theta_m : float
         Initial state [A], [rad/s], [rad].
+    thermal_speedup : float
+        Divide the winding heat capacity ``C_w`` by this factor (>= 1): the winding
+        temperature follows the same curve against ``speedup x t`` (a short run shows the
+        heating of a long one). Only with the thermal network.
+    theta_w0 : float
+        Initial winding temperature rise over ambient [K] (thermal network only).
 
     Attributes
     ----------
@@ -112,11 +125,17 @@ class DCMotor:
     """
 
     def __init__(self, params: DCMachineParams, i_a: float = 0.0, omega_m: float = 0.0,
-                 theta_m: float = 0.0):
+                 theta_m: float = 0.0, thermal_speedup: float = 1.0, theta_w0: float = 0.0):
         if not isinstance(params, DCMachineParams):
             raise ParameterError(f"dc_motor: expected DCMachineParams, got {type(params).__name__}")
+        for name, value, ok in (("thermal_speedup", thermal_speedup, lambda x: x >= 1.0),
+                                ("theta_w0", theta_w0, lambda x: x > -1.0 / params.alpha_w)):
+            if (isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
+                    or not ok(value)):
+                raise ParameterError(f"dc_motor: {name} must be a finite number "
+                                     f"{'>= 1' if name == 'thermal_speedup' else '[K] above -1/alpha_cu'}, "
+                                     f"got {value!r}")
         self.params = params
-        self._R = params.R
         self._inv_L = 1.0 / params.L
         self._Ke = params.Ke
         self._Kt = params.Kt
@@ -126,7 +145,7 @@ class DCMotor:
         self._Tbr = params.T_breakaway
         self._friction = self._Tbr > 0.0
         #: parameter vector of the compiled integrator (plant_kernels.MOTOR_FIELDS)
-        self.pm = motor_parameters(params)
+        self.pm = motor_parameters(params, float(thermal_speedup), float(theta_w0))
         self.n_events = 0
         self.i_a = self.omega_m = self.theta_m = 0.0
         self.set_state(i_a, omega_m, theta_m)
@@ -162,6 +181,16 @@ class DCMotor:
             raise InputError(f"dc_motor.set_inertia: J must be a finite number > 0 kg m^2, got {J!r}")
         self._inv_J = 1.0 / float(J)
         self.pm[5] = self._inv_J
+
+    @property
+    def theta_w(self) -> float:
+        """Winding temperature rise over ambient [K] (0 without the thermal network)."""
+        return float(self.pm[13])
+
+    @property
+    def R_w(self) -> float:
+        """Winding resistance now, ``R (1 + alpha_cu theta_w)`` [ohm]."""
+        return float(self.pm[0])
 
     def electromagnetic_torque(self) -> float:
         """``T_e = Kt i_a`` [N m] (seed 002, ``T_m = Kt I_a``)."""
@@ -207,7 +236,7 @@ class DCMotor:
         i, w = float(state[0]), float(state[1])
         T_drive = self._Kt * i - T_L
         T_f = self.friction_torque(w, T_drive)
-        di = (v_a - self._R * i - self._Ke * w) * self._inv_L
+        di = (v_a - float(self.pm[0]) * i - self._Ke * w) * self._inv_L
         dw = (T_drive - self._B * w - T_f) * self._inv_J
         return (di, dw, w)
 
@@ -254,10 +283,13 @@ class DCMotor:
                 raise InputError(f"dc_motor.advance: tau_L must be > 0 s with T_L_inf, got {tau_L!r}")
             la, lb, lc = T_L_inf, T_L - T_L_inf, 1.0 / tau_L
         blocked = blocked_vdc is not None
+        i0 = self.i_a
         i, w, th, v_avg, n_ev = motor_advance(self.i_a, self.omega_m, self.theta_m, float(dt),
                                               float(v_a), n, blocked,
                                               float(blocked_vdc) if blocked else 0.0,
                                               float(la), float(lb), float(lc), self.pm)
+        if self.pm[8] != 0.0:
+            winding_advance(i0, i, float(dt), self.pm)
         self.i_a, self.omega_m, self.theta_m = i, w, th
         self.n_events += n_ev
         return v_avg

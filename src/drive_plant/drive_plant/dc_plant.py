@@ -14,7 +14,10 @@ One call of :meth:`DCDrivePlant.step` is one control period ``t_k -> t_{k+1}``
    period: the machine's ``J`` plus a flywheel the load side couples by a schedule
    (:class:`~drive_plant.load_machine.FlywheelCoupling`, ``J_extra_profile``; seed 001
    Fig. 9-24), set before the compiled period runs;
-4. the sensors sample the new state at ``t_{k+1}``: current ADC (noise from the plant's own
+4. the winding thermal network, if the machine has one (``C_w``, ``G_wa``), advances the
+   winding temperature rise by the period's Joule loss and sets the winding resistance of the
+   next period (:func:`~drive_plant.plant_kernels.winding_advance`);
+5. the sensors sample the new state at ``t_{k+1}``: current ADC (noise from the plant's own
    ``numpy.random.default_rng(seed)``) and incremental encoder.
 
 The period itself is compiled, :func:`drive_plant.plant_kernels.dc_plant_period` (the same
@@ -140,6 +143,9 @@ class DCDrivePlant:
     J_extra_coupling : str
         What the speed does at a coupling instant: ``"speed"`` (continuous, synchronised
         flywheel) or ``"momentum"`` (flywheel at rest, angular momentum conserved).
+    thermal_speedup : float
+        Divide the winding heat capacity ``C_w`` by this factor (>= 1; only with the
+        machine's winding thermal network): a short run shows the heating of a long one.
 
     Raises
     ------
@@ -150,7 +156,7 @@ class DCDrivePlant:
 
     def __init__(self, spec: MachineSpec, dt: float, seed: int = 0, substeps: int | None = None,
                  omega0: float = 0.0, i0: float = 0.0, J_extra_profile=None,
-                 J_extra_coupling: str = "speed"):
+                 J_extra_coupling: str = "speed", thermal_speedup: float = 1.0):
         if not isinstance(spec, MachineSpec):
             raise ParameterError(f"dc_plant: spec must be a MachineSpec, got {type(spec).__name__}")
         if spec.machine != "dc" or not isinstance(spec.parameters, DCMachineParams):
@@ -179,7 +185,8 @@ class DCDrivePlant:
         self.substeps = int(substeps)
         self.seed = int(seed)
         self.rng = np.random.default_rng(self.seed)
-        self.motor = DCMotor(spec.parameters, i_a=float(i0), omega_m=float(omega0))
+        self.motor = DCMotor(spec.parameters, i_a=float(i0), omega_m=float(omega0),
+                             thermal_speedup=thermal_speedup)
         self.converter = HBridgeConverter(spec.converter)
         self.load = LoadMachine(spec.load)
         self.adc = CurrentADC(spec.sensors, self.rng)
@@ -205,6 +212,11 @@ class DCDrivePlant:
         """The sensor samples at ``t_ns`` (the same object values however often called)."""
         return PlantMeasurement(self.t_ns, self._i_meas, self._v_avg, self._theta_meas,
                                 self._omega_meas, None)
+
+    @property
+    def winding_temperature_rise(self) -> float:
+        """Winding temperature rise over ambient [K] (0 without the thermal network)."""
+        return self.motor.theta_w
 
     def truth(self) -> PlantTruth:
         """The true state at ``t_ns``."""

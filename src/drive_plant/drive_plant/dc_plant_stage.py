@@ -20,7 +20,9 @@ class DCPlantStage(DrivePlantStage):
     """DC motor + converter + sensors + load machine; publishes ``t_{k+1}`` after step ``k``."""
 
     PARAMS = plant_params(
-        "festo_emms_as_70", *FLYWHEEL_PARAMS)
+        "festo_emms_as_70", *FLYWHEEL_PARAMS,
+        ParamSpec("thermal_speedup", 1.0, "divide the winding heat capacity C_w by this factor (>= 1; "
+                                          "machines with the winding thermal network C_w, G_wa only)"))
     OUTPUTS = ("clock", "phase_currents", "phase_voltages", "shaft")
 
     def __init__(self, config=None):
@@ -30,7 +32,8 @@ class DCPlantStage(DrivePlantStage):
         self.plant = DCDrivePlant(self.spec, self.dt, seed=c["seed"],
                                   substeps=c["substeps"] or None, omega0=c["omega0"],
                                   J_extra_profile=c["J_extra_profile"] or None,
-                                  J_extra_coupling=c["J_extra_coupling"])
+                                  J_extra_coupling=c["J_extra_coupling"],
+                                  thermal_speedup=c["thermal_speedup"])
 
     def _outputs(self) -> dict:
         m = self.plant.measure()

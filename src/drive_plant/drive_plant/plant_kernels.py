@@ -18,7 +18,11 @@ compiled once per machine into ``__pycache__``.
 
 Parameter vectors (float64 arrays, built once by the classes):
 
-* motor ``pm``: ``[R, 1/L, Ke, Kt, B, 1/J, T_coulomb, T_breakaway]`` (:data:`MOTOR_FIELDS`);
+* motor ``pm``: ``[R_w, 1/L, Ke, Kt, B, 1/J, T_coulomb, T_breakaway]`` and the winding
+  thermal network ``[thermal, R, alpha_cu, 1/C_w, G_wa, theta_w]`` (:data:`MOTOR_FIELDS`;
+  ``R_w`` the winding resistance now, ``theta_w`` the winding temperature rise [K], both
+  advanced in place by :func:`winding_advance` when ``thermal`` is 1, like the encoder's
+  ring buffer; with ``thermal`` 0 they stay ``R`` and 0 and no thermal arithmetic runs);
 * ADC ``pa``: ``[gain, offset, noise, range, lsb, code_min, code_max]`` (:data:`ADC_FIELDS`);
 * encoder ``pe``: ``[cpr / 2 pi, 2 pi / cpr, dt]`` (:data:`ENCODER_FIELDS`);
 * plant ``pp``: ``[dt, substeps, V_dc, dv_error, tau_L, T_max]`` (:data:`PLANT_FIELDS`).
@@ -33,7 +37,8 @@ import numpy as np
 
 jit = numba.njit(cache=True, error_model="numpy")
 
-MOTOR_FIELDS = ("R", "inv_L", "Ke", "Kt", "B", "inv_J", "T_coulomb", "T_breakaway")
+MOTOR_FIELDS = ("R_w", "inv_L", "Ke", "Kt", "B", "inv_J", "T_coulomb", "T_breakaway",
+                "thermal", "R", "alpha_cu", "inv_C_w", "G_wa", "theta_w")
 ADC_FIELDS = ("gain", "offset", "noise", "range", "lsb", "code_min", "code_max")
 ENCODER_FIELDS = ("counts_per_rad", "rad_per_count", "dt")
 PLANT_FIELDS = ("dt", "substeps", "V_dc", "dv_error", "tau_L", "T_max")
@@ -343,6 +348,52 @@ def motor_advance(i, w, th, dt, v_a, n, blocked, vdc, la, lb, lc, pm):
     return i, w, th, (vint / dt if blocked else v_a), n_events
 
 
+# ------------------------------------------------------------ winding thermal network
+@jit
+def winding_advance(i0, i1, dt, pm):
+    """Advance the winding temperature rise over one period, in place in ``pm``.
+
+    First-order network (:class:`drive_core.machines.DCMachineParams`; seed 000 eq. (2),
+    stator node, with its resistance law): ``C_w dtheta_w/dt = R_w i_a^2 - G_wa theta_w``,
+    ``R_w = R (1 + alpha_cu theta_w)``. The mean square current of the period is the
+    trapezoid ``(i0^2 + i1^2)/2`` [A^2]; with it held, the network is linear in ``theta_w``
+    (the Joule loss is linear in the temperature): ``C_w dtheta/dt = P_0 - G_eff theta``,
+    ``P_0 = R i2``, ``G_eff = G_wa - R alpha_cu i2``, solved exactly over ``dt``. The new
+    ``R_w`` is written to ``pm[0]`` for the next period's electrical integration (the
+    thermal time constant ``C_w/G_wa`` is many periods, so holding ``R_w`` over a period
+    is the only approximation).
+    """
+    i2 = 0.5 * (i0 * i0 + i1 * i1)
+    R = pm[9]
+    a = pm[10]
+    iC = pm[11]
+    th = pm[13]
+    P0 = R * i2
+    Ge = pm[12] - R * a * i2
+    x = Ge * iC * dt
+    if abs(x) > 1e-9:
+        th_inf = P0 / Ge
+        th = th_inf + (th - th_inf) * math.exp(-x)
+    else:
+        th = th + (P0 - Ge * th) * iC * dt
+    pm[13] = th
+    pm[0] = R * (1.0 + a * th)
+
+
+@jit
+def winding_response(i, dt, pm):
+    """Winding temperature rise [K] after each period of the sampled current ``i`` [A]
+    (``i[k]`` at ``t_k``, one period ``dt`` [s] between samples): :func:`winding_advance`
+    over the record, from the rise in ``pm[13]``, on a copy of ``pm`` (``out[0]`` = start)."""
+    q = pm.copy()
+    out = np.empty(i.shape[0])
+    out[0] = q[13]
+    for k in range(i.shape[0] - 1):
+        winding_advance(i[k], i[k + 1], dt, q)
+        out[k + 1] = q[13]
+    return out
+
+
 # ------------------------------------------------------------------------- converter
 @jit
 def voltage_error(i_a, dv_error):
@@ -437,8 +488,10 @@ def dc_plant_period(i, w, th, T_L, v, T, enable, z, pm, pp, pa, hist, ring, pe):
 
     The (finite) voltage reference ``v`` [V] goes through the converter, or with
     ``enable`` false the gates are blocked; the limited load command ``T`` [N m] drives
-    the load machine's exponential, the motor is integrated, and the sensors sample the
-    new state with the standard normal ``z``.
+    the load machine's exponential, the motor is integrated (with the winding resistance
+    ``pm[0]`` of the period), the winding thermal network advanced if it is on
+    (:func:`winding_advance`, in place in ``pm``), and the sensors sample the new state
+    with the standard normal ``z``.
 
     Returns
     -------
@@ -454,11 +507,14 @@ def dc_plant_period(i, w, th, T_L, v, T, enable, z, pm, pp, pa, hist, ring, pe):
         la, lb, lc = T_L, 0.0, 0.0
     else:
         la, lb, lc = T_inf, T_L - T_inf, 1.0 / tau
+    i_start = i
     if enable:
         va = applied_voltage(v, i, vdc, pp[3])
         i, w, th, v_avg, nev = motor_advance(i, w, th, dt, va, n, False, vdc, la, lb, lc, pm)
     else:
         i, w, th, v_avg, nev = motor_advance(i, w, th, dt, 0.0, n, True, vdc, la, lb, lc, pm)
+    if pm[8] != 0.0:
+        winding_advance(i_start, i, dt, pm)
     T_L = load_advance(T_L, T_inf, dt, tau)
     i_meas = adc_sample(i, z, pa)
     theta_meas, omega_meas = encoder_sample(th, hist, ring, pe)
@@ -466,7 +522,18 @@ def dc_plant_period(i, w, th, T_L, v, T, enable, z, pm, pp, pa, hist, ring, pe):
 
 
 # ------------------------------------------------------- parameter vectors (Python side)
-def motor_parameters(params) -> np.ndarray:
-    """:data:`MOTOR_FIELDS` of a :class:`drive_core.machines.DCMachineParams`."""
-    return np.array([params.R, 1.0 / params.L, params.Ke, params.Kt, params.B, 1.0 / params.J,
-                     params.T_coulomb, params.T_breakaway], dtype=np.float64)
+def motor_parameters(params, thermal_speedup: float = 1.0, theta_w0: float = 0.0) -> np.ndarray:
+    """:data:`MOTOR_FIELDS` of a :class:`drive_core.machines.DCMachineParams`.
+
+    ``thermal_speedup`` (>= 1, checked by the caller) divides the winding heat capacity
+    ``C_w`` (the temperature follows the same curve against ``speedup x t``); ``theta_w0``
+    is the initial winding temperature rise [K]. Both only matter with the thermal network.
+    """
+    on = params.thermal
+    inv_C = thermal_speedup / params.C_w if on else 0.0
+    theta = float(theta_w0) if on else 0.0
+    alpha = params.alpha_w if on else 0.0
+    R_w = params.R * (1.0 + alpha * theta) if on else params.R
+    return np.array([R_w, 1.0 / params.L, params.Ke, params.Kt, params.B, 1.0 / params.J,
+                     params.T_coulomb, params.T_breakaway, 1.0 if on else 0.0, params.R, alpha,
+                     inv_C, params.G_wa if on else 0.0, theta], dtype=np.float64)
