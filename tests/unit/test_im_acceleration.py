@@ -87,7 +87,7 @@ def test_static_friction_matters_only_with_the_seeds_pi_adaptation(starts):
     lead_full, lead_nosf = starts["lead", "full"], starts["lead", "no_static_friction"]
     assert lead_nosf["est_error_max_rpm"] < 4.0
     assert lead_nosf["max_error_start_rpm"] < lead_full["max_error_start_rpm"] + 0.5
-    # the skin effect does not matter at the ramp's slip frequency (< 1 Hz: Rr +0.01 %)
+    # the skin effect does not matter at the ramp's slip frequency (about 0.2 Hz: Rr +0.001 %)
     pi_nodb = starts["pi", "no_deep_bar"]
     assert pi_nodb["max_error_start_rpm"] == pytest.approx(pi_full["max_error_start_rpm"], abs=0.2)
     assert pi_nodb["est_error_max_rpm"] == pytest.approx(pi_full["est_error_max_rpm"], abs=0.2)

@@ -31,8 +31,9 @@ def test_irfoc_speed_accuracy_tuned_and_detuned(tmp_path):
     tuned = res[(1.0, 1000.0)]["levels"]
     hot = res[(1.3, 1000.0)]["levels"]
     for r in tuned:
-        assert abs(r["error_pct"]) < 0.15                 # tuned: within 0.15 % at no load and rated load
-    assert abs(hot[0]["error_pct"]) < 0.1                 # no load: no slip, no error
-    assert hot[1]["error_pct"] < -0.7                     # the hot rotor slips more than the model thinks
+        assert abs(r["error_pct"]) < 0.05                 # tuned: 0.0001 % at no load, 0.03 % at rated load
+    assert abs(hot[0]["error_pct"]) < 0.05                # no load: no slip, no error (-0.02 %)
+    # the hot rotor slips more than the model thinks: -1.11 % at rated load (docs: -1.13 %)
+    assert hot[1]["error_pct"] == pytest.approx(-1.11, abs=0.1)
     for r in tuned + hot:                                 # ... and the simulated motor does not see it
         assert abs(r["estimate_error_rpm"]) < 1.0

@@ -14,7 +14,7 @@ scheduled: the lockstep loop runs several times faster than across processes
 The price is the isolation a process gives: one GIL, so the nodes take turns on one core,
 and a crash takes every node of the container down at once (the supervisor in it too: its
 watchdog guards a node that falls *silent*, e.g. waits on a lost input, not the container's
-own death). The multi-process graph stays the default; ``rig run --container`` selects this.
+own death). The multi-process graph stays the default; ``rig run --mode container`` selects this.
 
 Node names come from the command line (``-r __node:=`` would rename all of them), so each
 node reads its own section of the parameter file. The container ends when the plant (the
