@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 import tempfile
 import time
 from pathlib import Path
@@ -66,8 +67,9 @@ def graph_steps_per_second(duration: float, record: bool, dt: float = 1e-4,
     g = run_graph(sc, bag, log_dir=tmp / "logs", container=container)
     text = g.logs["plant"].read_text(errors="replace")
     m = _RATE.search(text)
-    if not m:
-        raise RuntimeError(f"plant did not report its rate; log tail: {text[-800:]}")
+    if not m:   # the logs stay in tmp for a look
+        raise RuntimeError(f"plant did not report its rate (logs in {tmp}); log tail: {text[-800:]}")
+    shutil.rmtree(tmp, ignore_errors=True)
     return {"periods": int(m.group(1)), "wall_s": float(m.group(2)),
             "steps_per_s": float(m.group(3)), "record": record,
             "recorder": g.recorder_report.splitlines()[0] if g.recorder_report else ""}
@@ -124,6 +126,7 @@ def im_composed_rate(duration: float = 100.0, dt: float = 2e-4, record_every: in
     else:
         run.run(sc.duration)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    shutil.rmtree(tmp, ignore_errors=True)   # hundreds of MB per long run
     n = int(round(duration / dt))
     # cpu: this process's CPU time, less sensitive than the wall time to the other jobs
     return {"sim_s": duration, "dt": dt, "record_every": record_every if bag else None,
@@ -167,6 +170,7 @@ def im_accuracy(thermal_time_scale: float = 100.0, duration: float = 40.0) -> di
         run_composed(sc, bag)
         wall = time.perf_counter() - t0
         d = analyse(sc, bag)["metrics"]["im_steady_state"]
+        shutil.rmtree(bag.parent, ignore_errors=True)
         out[label] = {k: d.get(k) for k in ("error_start_rpm", "error_end_rpm", "drift_rpm",
                                             "T_stator_end", "T_rotor_end", "T_stator_est_end",
                                             "T_rotor_est_end")}
