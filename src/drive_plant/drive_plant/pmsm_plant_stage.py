@@ -50,6 +50,26 @@ from .pmsm_plant import PMSMDrivePlant
 from .plant_stage import FLYWHEEL_PARAMS, DrivePlantStage, plant_params, three_phase_outputs
 
 
+def truth_extras(c: dict):
+    """The PMSM plant stage's machine extras from its (resolved) configuration ``c``: the
+    Grcar PMAC's (seed 003) with the ``harmonics``/``cogging`` switches, the ``extras``
+    overrides and ``thermal_speedup`` applied. Analyses that need the truth plant's drag or
+    heating take it from here, so they follow what the plant ran with."""
+    extras = grcar_pmac_extras()
+    if not c["harmonics"]:
+        extras = extras.replace(flux=FluxHarmonics())
+    if not c["cogging"]:
+        extras = extras.replace(cogging=CoggingParams())
+    extras = extras.with_overrides(c["extras"], "plant.extras")
+    k = c["thermal_speedup"]
+    if not (math.isfinite(k) and k >= 1.0):
+        raise ParameterError(f"plant.thermal_speedup: must be a finite number >= 1, got {k!r}")
+    if k != 1.0:
+        th = extras.thermal
+        extras = extras.replace(thermal=dataclasses.replace(th, C_s=th.C_s / k, C_r=th.C_r / k))
+    return extras
+
+
 class PMSMPlantStage(DrivePlantStage):
     """PMSM + inverter + thermal + sensors + DC load machine; publishes ``t_{k+1}`` after step ``k``."""
 
@@ -71,18 +91,7 @@ class PMSMPlantStage(DrivePlantStage):
         super().__init__(config)
         c = self.config
         self.spec = load_machine_with_overrides(c["machine"], c["machine_overrides"])
-        extras = grcar_pmac_extras()
-        if not c["harmonics"]:
-            extras = extras.replace(flux=FluxHarmonics())
-        if not c["cogging"]:
-            extras = extras.replace(cogging=CoggingParams())
-        extras = extras.with_overrides(c["extras"], "plant.extras")
-        k = c["thermal_speedup"]
-        if not (math.isfinite(k) and k >= 1.0):
-            raise ParameterError(f"plant.thermal_speedup: must be a finite number >= 1, got {k!r}")
-        if k != 1.0:
-            th = extras.thermal
-            extras = extras.replace(thermal=dataclasses.replace(th, C_s=th.C_s / k, C_r=th.C_r / k))
+        extras = truth_extras(c)
         self.extras = extras
         self.plant = PMSMDrivePlant(self.spec, self.dt, seed=c["seed"],
                                     substeps=c["substeps"] or None, omega0=c["omega0"],

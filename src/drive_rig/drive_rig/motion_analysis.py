@@ -33,17 +33,18 @@ def _mean(t, y, t0, t1) -> float:
     return float(np.mean(y[s]))
 
 
-def drag_torque(spec, omega: float) -> float:
+def drag_torque(spec, omega: float, plant_config: dict | None = None) -> float:
     """The plant's speed-dependent drag at ``omega`` [rad/s] > 0 [N m]: viscous ``B omega`` and
     Coulomb ``T_c`` friction, and on the PMSM the iron-loss drag of its thermal model
-    (``k_h p + k_e p^2 omega``, magnets at the reference temperature; seed 003 eq. (19), the
-    rig's :data:`drive_core.pmsm_params.GRCAR_PMAC_EXTRAS`)."""
+    (``k_h p + k_e p^2 omega``, magnets at the reference temperature; seed 003 eq. (19)) with
+    the extras the plant ran with (:func:`drive_plant.pmsm_plant_stage.truth_extras` of the
+    plant node's ``plant_config``)."""
     p = spec.parameters
     T = p.B * omega + p.T_coulomb
     if spec.machine == "pmsm":
-        from drive_core.pmsm_params import grcar_pmac_extras
+        from drive_plant.pmsm_plant_stage import PMSMPlantStage, truth_extras
 
-        th = grcar_pmac_extras().thermal
+        th = truth_extras(PMSMPlantStage.resolve_config(plant_config or {})).thermal
         T += th.k_h * p.p + th.k_e * p.p ** 2 * omega
     return T
 
@@ -64,7 +65,7 @@ def _dob(scenario, rec, t, w, cfg, out):
         w_end = _mean(t, w, t_a, t[-1] + 1)
         w_bef = _mean(t, w, t0 - 0.05, t0)
         d.update(T_dis_before=T_before, T_dis_after=T_after,
-                 friction_before=drag_torque(spec, w_bef), expected_after=load + drag_torque(spec, w_end))
+                 friction_before=drag_torque(spec, w_bef, plant), expected_after=load + drag_torque(spec, w_end, plant))
         drag = "B w + T_c" + (" + iron-loss drag" if spec.machine == "pmsm" else "")
         out["lines"].append(
             f"disturbance observer: T_dis {T_before:.3f} N m before the step (friction {drag} = "
