@@ -81,7 +81,10 @@ class RobustMotionStage(Stage):
         self.uses_angle = self.kind == "str" or settings.get("speed_source") == "observer"
         if self.uses_angle and "angle_resolution" not in settings:
             settings["angle_resolution"] = 2.0 * math.pi / self.spec.sensors.encoder_cpr
-        rated_i = rated_current_amplitude(self.spec) or 1.0
+        rated_i = rated_current_amplitude(self.spec)
+        if c["i_max"] <= 0 and not rated_i:
+            raise ParameterError(f"controller.i_max: machine {c['machine']!r} states no rated current, "
+                                 f"so the default limit (2 x rated) is undefined; give i_max [A] > 0")
         self.i_max_nominal = c["i_max"] if c["i_max"] > 0 else 2.0 * rated_i
         self.V_dc = self.spec.converter.V_dc
         self.foc = None

@@ -30,6 +30,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from drive_core.errors import RigError
+
 from . import scenarios
 from .composed import ComposedRun
 
@@ -68,7 +70,7 @@ def graph_steps_per_second(duration: float, record: bool, dt: float = 1e-4,
     text = g.logs["plant"].read_text(errors="replace")
     m = _RATE.search(text)
     if not m:   # the logs stay in tmp for a look
-        raise RuntimeError(f"plant did not report its rate (logs in {tmp}); log tail: {text[-800:]}")
+        raise RigError(f"plant did not report its rate (logs in {tmp}); log tail: {text[-800:]}")
     shutil.rmtree(tmp, ignore_errors=True)
     return {"periods": int(m.group(1)), "wall_s": float(m.group(2)),
             "steps_per_s": float(m.group(3)), "record": record,
@@ -81,7 +83,7 @@ def composed_sim_seconds_per_wall_second(duration: float, dt: float = 1e-4, fuse
     sc = scenarios.make("speed_step", duration=duration, dt=dt)
     run = ComposedRun(sc.stages(), fused=fused)
     if fused and not run.fused:
-        raise RuntimeError(f"the fused composed run is not available: {run.fused_reason}")
+        raise RigError(f"the fused composed run is not available: {run.fused_reason}")
     t0 = time.perf_counter()
     run.run(sc.duration)
     wall = time.perf_counter() - t0
@@ -115,7 +117,7 @@ def im_composed_rate(duration: float = 100.0, dt: float = 2e-4, record_every: in
     sc = scenarios.make("im_steady_state", duration=duration, dt=dt, record_every=record_every)
     run = ComposedRun(sc.stages(), fused=fused)
     if fused and not run.fused:
-        raise RuntimeError(f"the fused IM run is not available: {run.fused_reason}")
+        raise RigError(f"the fused IM run is not available: {run.fused_reason}")
     loop = "fused (compiled)" if run.fused else f"per-stage loop ({run.fused_reason})"
     t0, c0 = time.perf_counter(), time.process_time()
     messages = None

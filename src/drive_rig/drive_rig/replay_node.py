@@ -13,7 +13,7 @@ import itertools
 import sys
 import time
 
-from rclpy._rclpy_pybind11 import RCLError
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -23,6 +23,7 @@ from drive_ros.main import run
 
 from .bagio import iter_raw, resolve_topics
 
+STALL_S = 60.0   # a reader that takes nothing for this long is gone or stuck
 REPLAY_QOS = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
 
 # what a replay republishes by default: the plant's measurements, the commands and the
@@ -69,6 +70,7 @@ class ReplayNode(Node):
         self.count = 0
         self.pending = None
         self.full_retries = 0
+        self.stalled_since = None   # wall time of the first refused publish of a stall
         self.done = False
         self.started = None
         self.first_t = None
@@ -116,12 +118,20 @@ class ReplayNode(Node):
                     time.sleep(min(delay, 0.05))
             try:
                 self.route[name].publish(raw)
-            except RCLError:
+            except _rclpy.RCLError as exc:
                 # the keep-all history is full (a reader is behind; Fast DDS gives up after its
-                # blocking time): keep the message, let the readers catch up, try again
+                # blocking time): keep the message, let the readers catch up, try again - for
+                # STALL_S at most, and for that error only
+                now = time.monotonic()
+                self.stalled_since = self.stalled_since or now
+                if "cannot publish" not in str(exc) or now - self.stalled_since > STALL_S:
+                    raise RigError(f"replay: {name} could not be published for "
+                                   f"{now - self.stalled_since:.0f} s ({str(exc).strip()[:200]}): "
+                                   f"no reader takes the samples") from exc
                 self.pending = (name, t_ns, raw)
                 self.full_retries += 1
                 return
+            self.stalled_since = None
             self.count += 1
             if time.monotonic() > budget_end:
                 return  # give the executor a turn
