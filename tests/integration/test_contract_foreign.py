@@ -105,6 +105,30 @@ def test_rig_inspect_foreign_bag(bags, name, tmp_path):
         assert "R=2" in log, log
 
 
+def test_rig_inspect_into_a_closed_pipe_exits_quietly(bags, tmp_path):
+    """``rig inspect BAG | head``: the reader has gone (read end closed before the first
+    write, so every write fails with EPIPE); no BrokenPipeError traceback, exit 141 like a
+    process ended by SIGPIPE."""
+    import os
+    import subprocess
+
+    from drive_rig import procs
+
+    from tests.rigcli import RIG
+
+    r, w = os.pipe()
+    os.close(r)
+    did = procs.free_domain_id()
+    try:
+        p = subprocess.run([str(RIG), "inspect", str(bags["clean"])], stdout=w, stderr=subprocess.PIPE,
+                           env=procs.clean_env(did), timeout=60, text=True)
+    finally:
+        os.close(w)
+        procs.release_domain_id(did)
+    assert "Traceback" not in p.stderr and "BrokenPipe" not in p.stderr, p.stderr
+    assert p.returncode == 141, p.stderr
+
+
 def test_rig_inspect_csv_and_its_refusals(sig, tmp_path):
     path = write_csv(tmp_path / "run.csv", sig, FULL_COLUMNS, SIDECAR_FULL)
     rc, log = run_rig(["inspect", str(path)], tmp_path / "log.txt", timeout=60)
@@ -180,10 +204,9 @@ def test_diagnose_refusals_name_the_problem(sig, bags, tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="drive_diagnosis.signals._on_grid refuses a whole recording when an "
-                   "optional winding temperature (sensor_msgs/Temperature, 'where sensors exist') is sampled "
-                   "> 20 x slower than the currents; a 10 Hz temperature sensor is normal")
 def test_diagnose_accepts_a_slow_temperature_sensor(sig, tmp_path):
+    """An optional winding temperature (sensor_msgs/Temperature) at 10 Hz beside 10 kHz
+    currents: a slow signal, interpolated onto the current grid with a note, not refused."""
     Temp = TS.types["sensor_msgs/msg/Temperature"]
     t_ns = np.round(sig["t"] * 1e9).astype(np.int64)[::1000]
     hdr = TS.types["std_msgs/msg/Header"]
@@ -195,22 +218,17 @@ def test_diagnose_accepts_a_slow_temperature_sensor(sig, tmp_path):
     rc, log, d = _diagnose(bag, tmp_path)
     assert rc == 0, log
     assert d["effects"] == [], log
+    assert any("temp_stator: a slow signal (11 sample(s)" in n for n in d["notes"]), d["notes"]
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="drive_diagnosis: a load applied but its torque_load_cmd column absent "
-                   "('zero load assumed') yields non-physical effects (current_sensor_gain ~3e7, J -100 %) "
-                   "instead of saying the load command is needed or naming nothing")
 def test_diagnose_without_the_load_command_does_not_invent_physics(sig, tmp_path):
+    """A 0.4 N m load applied, its torque_load_cmd column absent: refused, naming the column
+    and why (a load left out would be named as missing physics), not diagnosed as zero load."""
     path = write_csv(tmp_path / "noload.csv", sig, ("t", "ia", "va_ref", "theta_m", "omega_m"))
     rc, log, d = _diagnose(path, tmp_path)
-    if rc == 2:
-        assert "torque_load_cmd" in log
-        return
-    for e in d["effects"]:
-        p = e["parameters"]
-        assert all(abs(v) < 1e3 for v in p.values() if isinstance(v, (int, float))), e
-        assert e["name"] != "inertia_error" or p.get("J", 1.0) > 0.1 * SIDECAR["parameters"]["J"], e
+    assert rc == 2, d
+    assert "missing signal: load-torque command torque_load_cmd" in log and "mechanical equation" in log, log
 
 
 PMSM_COLUMNS = ("t", "ia", "ib", "ic", "va_ref", "vb_ref", "vc_ref", "theta_m", "omega_m", "torque_load_cmd",
@@ -238,16 +256,20 @@ def test_diagnose_clean_foreign_pmsm_bag_with_its_model_finds_nothing_missing(pm
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="drive_diagnosis.signals.nominal_model gives every PMSM recording the "
-                   "Grcar PMAC's iron-loss drag (grcar_pmac_extras().thermal k_h = 0.012, k_e = 1e-5; also the "
-                   "PMSMThermalParams defaults), which a contract sidecar cannot switch off: an ideal PMSM "
-                   "from elsewhere is diagnosed with coulomb_friction T_c = -0.060 N m")
 def test_diagnose_clean_foreign_pmsm_csv_with_the_contract_sidecar_finds_nothing_missing(pmsm_sig, tmp_path):
+    """The contract's sidecar names an ideal PMSM: the nominal model is that machine, without
+    the rig's Grcar PMAC iron-loss drag (which an ideal PMSM was diagnosed against as
+    coulomb_friction T_c = -0.060 N m), so nothing is missing; a bag whose description is the
+    sidecar likewise, without a model file."""
     path = write_csv(tmp_path / "pmsm.csv", pmsm_sig, PMSM_COLUMNS, SIDECAR_PMSM)
     rc, log, d = _diagnose(path, tmp_path)
     assert rc == 0, log
     _check_contract_json(d)
     assert d["effects"] == [], log
+    assert any("no flux harmonics, cogging or iron loss" in n for n in d["notes"]), d["notes"]
+    bag = write_bag(tmp_path / "pmsm", contract_streams(pmsm_sig) + [description_stream({"machine": SIDECAR_PMSM})])
+    rc, log, d = _diagnose(bag, tmp_path)
+    assert rc == 0 and d["effects"] == [], log
 
 
 # -- rig replay ----------------------------------------------------------------------------------

@@ -595,3 +595,93 @@ def test_real_rig_clock_stamps(sig, tmp_path):
     assert rec.duration == pytest.approx(0.1, abs=1e-9)
     assert rec.topic("phase_currents").t_ns[0] == 1_765_700_000 * 10**9
     assert "duration:  0.1 s" in inspect_bag(bag)
+
+
+# =================================================================================================
+# unit tests: the diagnosis's input stage on these recordings (drive_diagnosis.signals, no ROS)
+# =================================================================================================
+
+@pytest.fixture(scope="module")
+def sig_long():
+    """0.25 s at 5 kHz: long enough for the diagnosis (>= 0.2 s and 400 samples)."""
+    return simulate_dc(duration=0.25, dt=2.0e-4)
+
+
+def _temperature_stream(sig: dict, every: int, value: float = 40.0, ns: str = "/rig") -> tuple:
+    Temp = TS.types["sensor_msgs/msg/Temperature"]
+    t_ns = np.round(sig["t"] * 1e9).astype(np.int64)[::every]
+    return (f"{ns}/plant/temperature/stator", Temp.__msgtype__,
+            [(int(t), Temp(header=_stamp(int(t)), temperature=value + 1e-3 * k, variance=0.0))
+             for k, t in enumerate(t_ns)])
+
+
+def test_diagnosis_takes_a_slow_temperature_and_refuses_a_slow_shaft(sig_long, tmp_path):
+    """A 10 Hz winding temperature beside 5 kHz currents is a slow signal: interpolated onto
+    the current grid, held at the ends, with a note; a shaft signal at 1/50 of the current
+    rate is still refused (a fast signal cannot be recovered by interpolation)."""
+    from drive_diagnosis.signals import _on_grid, nominal_model, prepare
+
+    bag = write_bag(tmp_path / "b", contract_streams(sig_long)
+                    + [_temperature_stream(sig_long, 500), description_stream({"machine": SIDECAR})])
+    rec = read_bag(bag)
+    s = prepare(rec, nominal_model(rec))
+    t = sig_long["t"]
+    ts = t[::500]
+    assert len(ts) == 3 and s.n == len(t)
+    assert np.allclose(s.temp_stator, np.interp(t, ts, 40.0 + 1e-3 * np.arange(3)), atol=1e-12)
+    assert any(n.startswith("temp_stator: a slow signal (3 sample(s), period 0.1 s)") for n in s.notes), s.notes
+    with pytest.raises(RigError, match="theta_m is sampled 50 x slower than the currents"):
+        _on_grid("theta_m", (t[::50], sig_long["theta_m"][::50]), t, [])
+    assert _on_grid("temp_rotor", (t[:1], np.array([30.0])), t, [], slow=True).tolist() == [30.0] * len(t)
+
+
+def test_diagnosis_refuses_a_recording_without_the_load_command(sig_long, tmp_path):
+    """No torque_load_cmd column: refused, naming the column and why (never a zero load
+    assumed); a missing current is still named first; a column of zeros is an unloaded shaft."""
+    from drive_diagnosis.signals import nominal_model, prepare
+
+    rec = read_csv(write_csv(tmp_path / "n.csv", sig_long, ("t", "ia", "va_ref", "theta_m", "omega_m")))
+    with pytest.raises(RigError, match=r"missing signal: load-torque command torque_load_cmd .*"
+                                       r"the mechanical equation .* needs the load torque"):
+        prepare(rec, nominal_model(rec))
+    rec = read_csv(write_csv(tmp_path / "i.csv", sig_long, ("t", "va_ref", "theta_m", "omega_m")))
+    with pytest.raises(RigError, match="missing signal: phase current ia"):
+        prepare(rec, nominal_model(rec))
+    s0 = dict(sig_long, torque_load_cmd=np.zeros_like(sig_long["t"]))
+    rec = read_csv(write_csv(tmp_path / "z.csv", s0, ("t", "ia", "va_ref", "theta_m", "omega_m", "torque_load_cmd")))
+    s = prepare(rec, nominal_model(rec))
+    assert s.T_L is not None and not s.T_L.any()
+
+
+def test_pmsm_nominal_model_is_what_the_sidecar_or_model_file_says(sig, tmp_path):
+    """A PMSM from a contract sidecar (CSV, or a bag whose description names only the machine)
+    carries no flux harmonics, cogging or iron loss; a model file's extras give iron loss only
+    when their thermal section says so; the rig's own recording (a description with the plant
+    node) keeps the Grcar PMAC's (the plant it ran)."""
+    from drive_core.pmsm_params import grcar_pmac_extras
+    from drive_diagnosis.signals import nominal_model
+
+    s = dict(sig, ib=-0.5 * sig["ia"], ic=-0.5 * sig["ia"])
+    cols = ("t", "ia", "ib", "ic", "theta_m", "omega_m")
+    rec = read_csv(write_csv(tmp_path / "p.csv", s, cols, SIDECAR_PMSM))
+    nom = nominal_model(rec)
+    ex = nom.extras
+    assert (ex.thermal.k_h, ex.thermal.k_e) == (0.0, 0.0)
+    assert ex.cogging.a1 == ex.cogging.b2 == 0.0 and ex.flux.psi_q6 == 0.0
+    assert "no flux harmonics, cogging or iron loss" in nom.source
+    bag = write_bag(tmp_path / "b", contract_streams(s) + [description_stream({"machine": SIDECAR_PMSM})])
+    assert nominal_model(read_bag(bag)).extras.thermal.k_h == 0.0
+    model = tmp_path / "m.yaml"
+    model.write_text(yaml.safe_dump(SIDECAR_PMSM))
+    (tmp_path / "m.extras.yaml").write_text(yaml.safe_dump({"cogging": {"a1": 0.1}}))
+    ex = nominal_model(rec, model).extras
+    assert (ex.thermal.k_h, ex.thermal.k_e, ex.cogging.a1) == (0.0, 0.0, 0.1)
+    (tmp_path / "m.extras.yaml").write_text(yaml.safe_dump({"thermal": {"k_h": 0.02}}))
+    ex = nominal_model(rec, model).extras
+    assert (ex.thermal.k_h, ex.thermal.k_e) == (0.02, 0.0)
+    (tmp_path / "m.extras.yaml").write_text(yaml.safe_dump({"thermal": {"k_h": -1.0}}))
+    with pytest.raises(RigError, match=r"model extras\.thermal\.k_h"):
+        nominal_model(rec, model)
+    own = write_bag(tmp_path / "own", contract_streams(s) + [description_stream(
+        {"machine": SIDECAR_PMSM, "nodes": {"plant": {"parameters": {"harmonics": False, "cogging": False}}}})])
+    assert nominal_model(read_bag(own)).extras.thermal == grcar_pmac_extras().thermal

@@ -214,7 +214,7 @@ def test_diagnose_refuses_bad_csv(tmp_path):
         diagnose(_csv(tmp_path, {"t": t, "ia": bad, "omega_m": 0 * t}, "nan"))
     with pytest.raises(RigError, match="does not exist"):
         diagnose(tmp_path / "nothing.csv")
-    with pytest.raises(RigError, match="induction.*not implemented"):
+    with pytest.raises(RigError, match="missing signal: phase currents ib and ic"):
         diagnose(_csv(tmp_path, {"t": t, "ia": 0 * t, "omega_m": 0 * t}, "im", machine="aeg_eam90sy4"))
 
 

@@ -100,6 +100,19 @@ def test_im_steady_state_scaled_fused_equals_per_stage(thermal_model):
         assert est[-1] == est[0]
 
 
+def test_drawn_bar_shares_are_carried_by_the_fused_loop():
+    """The plant stage's ``deep_bar_params`` (the benchmark's drawn deep-bar size) reach the
+    compiled period: the fused run equals the per-stage one, and differs from the default."""
+    sc = scenarios.make("im_speed_step", duration=0.3)
+    sc2 = _with(sc, "plant", deep_bar_params='{"share_R": 0.45, "share_L": 0.35}')
+    r, stages, calls = _assert_identical(sc2)
+    assert r.fused_note is None and stages[0].fused_params()["dbp"][5] == 0.45
+    _, _, calls0 = _run(sc, True)[:3]
+    i = [v["x"] for k, t, v in calls if k == "phase_currents"]
+    i0 = [v["x"] for k, t, v in calls0 if k == "phase_currents"]
+    assert len(i) == len(i0) and i != i0
+
+
 def test_decimated_bag_equals_per_stage_and_counts_everything():
     sc = _with(scenarios.make("im_protection", duration=0.5), "supervisor", E_threshold=0.5)
     r, _, calls = _assert_identical(sc, sink_every=7)

@@ -5,7 +5,8 @@
 1. **Generate** (this process): for each case draw a machine (DC ``festo_emms_as_70``, PMSM
    ``grcar_pmac``), a kind (clean 20 %, one effect 65 %, two effects 15 %), the effect types
    and sizes (``EFFECTS``: cogging 0.5-3 % of rated torque, friction 1-5 %, winding
-   temperature rise 20-80 K, dead time 0.5-3 us, inertia 10-50 %, ...), a detuning of the
+   temperature rise 20-80 K, dead time 0.5-3 us, inertia 10-50 %, the IM's deep-bar share of
+   Rr 0.4-1.0, ...), a detuning of the
    nominal model (each of R, L, J, B, Ke = Kt / psi_pm by up to +-3 %), and whether the
    voltages are recorded (85 %; otherwise a current-controlled recording, mechanical effects
    only). The experiment is :func:`excitation_scenario` (closed-loop speed control with
@@ -32,16 +33,25 @@ from pathlib import Path
 import numpy as np
 
 DC, PMSM = "festo_emms_as_70", "grcar_pmac"
+IM = "aeg_eam90sy4"
+MACHINE_FILES = {"dc": DC, "pmsm": PMSM, "induction": IM}
 
 #: effect -> machines it can be hidden in (the rig's plants) and whether it needs voltages
 EFFECTS = {
     "dc": ["coulomb_friction", "viscous_friction", "inertia_error", "back_emf_error", "dead_time",
-           "current_sensor_offset", "current_sensor_gain"],
+           "current_sensor_offset", "current_sensor_gain", "thermal_resistance"],
     "pmsm": ["cogging", "flux_harmonics", "coulomb_friction", "viscous_friction", "inertia_error",
              "back_emf_error", "dead_time", "current_sensor_offset", "current_sensor_gain",
              "thermal_resistance", "saturation"],
+    "induction": ["deep_bar", "thermal_resistance", "coulomb_friction", "viscous_friction", "inertia_error",
+                  "dead_time", "current_sensor_offset"],
 }
-NEEDS_VOLTAGE = {"dead_time", "thermal_resistance", "current_sensor_gain", "flux_harmonics", "saturation"}
+NEEDS_VOLTAGE = {"dead_time", "thermal_resistance", "current_sensor_gain", "flux_harmonics", "saturation",
+                 "deep_bar"}
+#: the IM excitation's rotor magnetising-current reference [A] (rated 2.2 A): at reduced flux
+#: the same torque takes a larger i_q and a slip frequency ``i_q / (tau_r i_mr)`` where the
+#: deep-bar Rr shows (95th percentile 19-23 Hz: Rr +3-5 %; at rated flux and slip <= 0.23 %)
+IM_IMR = 0.6
 DURATION = 2.0
 
 
@@ -52,6 +62,11 @@ def excitation_profiles(kind: str, duration: float = DURATION):
         sp = [[0, 0], [0.05, 150], [0.3, 150], [0.45, -100], [0.7, -100], [0.8, 40], [1.0, 250],
               [1.2, 250], [1.35, -200], [1.6, -200], [1.7, 0], [1.8, 80], [2.0, 80]]
         ld = [[0, 0], [0.2, 0.6], [0.55, -0.4], [0.9, 0.9], [1.3, 0.2], [1.65, -0.7], [1.85, 0.3]]
+    elif kind == "induction":
+        # reversals at the current limit and load steps to 3 N m (45 % of rated) at reduced flux
+        sp = [[0, 0], [0.05, 60], [0.3, 60], [0.45, -40], [0.7, -40], [0.8, 20], [1.0, 80],
+              [1.2, 80], [1.35, -70], [1.6, -70], [1.7, 0], [1.8, 30], [2.0, 30]]
+        ld = [[0, 0], [0.2, 2.0], [0.55, -1.5], [0.9, 3.0], [1.3, 1.0], [1.65, -2.5], [1.85, 1.0]]
     else:
         sp = [[0, 0], [0.05, 30], [0.3, 30], [0.45, -20], [0.7, -20], [0.8, 10], [1.0, 40],
               [1.2, 40], [1.35, -35], [1.6, -35], [1.7, 0], [1.8, 15], [2.0, 15]]
@@ -70,6 +85,8 @@ def excitation_scenario(kind: str, nominal_overrides: dict, seed: int, duration:
     sp, ld = excitation_profiles(kind, duration)
     if kind == "dc":
         base = scenarios.make("speed_step", duration=duration, seed=seed)
+    elif kind == "induction":
+        base = scenarios.make("im_speed_step", duration=duration, seed=seed)
     else:
         base = scenarios.make("pmsm_speed_step", duration=duration, seed=seed, harmonics=False, cogging=False)
     ovr = json.dumps(nominal_overrides)
@@ -81,6 +98,12 @@ def excitation_scenario(kind: str, nominal_overrides: dict, seed: int, duration:
         if name == "scenario":
             cfg["speed_profile"] = json.dumps(sp)
             cfg["load_profile"] = json.dumps(ld)
+        if kind == "induction" and name == "controller":
+            # designed on the nominal model, a plain T circuit: constant parameters (the global
+            # estimator's thermal and deep-bar models are not part of it)
+            cfg.update(imr_rated=IM_IMR, estimator="none")
+        if kind == "induction" and name == "plant":
+            cfg.update(thermal=False, deep_bar=False)     # the nominal model: a plain T circuit
         nodes[name] = NodeSpec(ns.package, ns.executable, ns.stage, config=cfg)
     import dataclasses
     return dataclasses.replace(base, name="diagnosis_excitation",
@@ -100,14 +123,14 @@ def _sgn(rng):
 SIZES = {
     "normal": {"coulomb": (0.01, 0.05), "viscous_pmsm": (0.01, 0.05), "viscous_dc": (0.1, 0.4),
                "inertia": (0.1, 0.5), "emf": (0.08, 0.2), "dead_time": (0.5e-6, 3e-6),
-               "offset": (0.005, 0.03), "gain": (0.05, 0.15), "cogging": (0.005, 0.03),
+               "offset": (0.005, 0.03), "gain": (0.01, 0.15), "cogging": (0.005, 0.03),
                "flux6": (0.01, 0.04), "flux12": (0.0, 0.02), "thermal": (20.0, 80.0),
-               "saturation": (0.4, 0.7)},
+               "saturation": (0.4, 0.7), "deep_bar_R": (0.4, 1.0), "deep_bar_L": (0.35, 0.75)},
     "hard": {"coulomb": (0.005, 0.012), "viscous_pmsm": (0.005, 0.012), "viscous_dc": (0.08, 0.12),
              "inertia": (0.1, 0.15), "emf": (0.06, 0.09), "dead_time": (0.2e-6, 0.5e-6),
-             "offset": (0.002, 0.006), "gain": (0.04, 0.06), "cogging": (0.003, 0.006),
+             "offset": (0.002, 0.006), "gain": (0.01, 0.02), "cogging": (0.003, 0.006),
              "flux6": (0.004, 0.01), "flux12": (0.0, 0.005), "thermal": (10.0, 25.0),
-             "saturation": (0.3, 0.4)},
+             "saturation": (0.3, 0.4), "deep_bar_R": (0.2, 0.35), "deep_bar_L": (0.35, 0.75)},
 }
 
 
@@ -117,7 +140,7 @@ def draw_case(rng, idx: int, machines=("dc", "pmsm"), sizes: str = "normal") -> 
     from drive_core.machines import load_machine
 
     kind = machines[int(rng.integers(len(machines)))]
-    spec = load_machine(DC if kind == "dc" else PMSM)
+    spec = load_machine(MACHINE_FILES[kind])
     P = spec.parameters
     u = rng.random()
     n_eff = 0 if u < 0.2 else (1 if u < 0.85 else 2)
@@ -132,6 +155,10 @@ def draw_case(rng, idx: int, machines=("dc", "pmsm"), sizes: str = "normal") -> 
     if kind == "dc":
         nominal["parameters"] = {"R": P.R * detune["R"], "L": P.L * detune["L"], "J": P.J * detune["J"],
                                  "B": P.B * detune["B"], "Ke": P.Ke * detune["K"], "Kt": P.Kt * detune["K"]}
+    elif kind == "induction":
+        nominal["parameters"] = {"Rs": P.Rs * detune["R"], "Rr": P.Rr * detune["K"], "Lls": P.Lls * detune["L"],
+                                 "Llr": P.Llr * detune["L"], "Lm": P.Lm * (2.0 - detune["K"]),
+                                 "J": P.J * detune["J"], "B": P.B * detune["B"]}
     else:
         nominal["parameters"] = {"R": P.R * detune["R"], "Ld": P.Ld * detune["L"], "Lq": P.Lq * detune["L"],
                                  "J": P.J * detune["J"], "psi_pm": P.psi_pm * detune["K"]}
@@ -146,6 +173,8 @@ def draw_case(rng, idx: int, machines=("dc", "pmsm"), sizes: str = "normal") -> 
             truth["parameters"]["T_coulomb"] = P.T_coulomb + f * Tr
             if kind == "dc":
                 truth["parameters"]["T_static"] = (P.T_coulomb + f * Tr) * 1.2
+            elif kind == "induction":
+                truth["parameters"]["T_static"] = max(P.T_static, (P.T_coulomb + f * Tr) * 1.2)
             sizes[e] = {"dT_c": f * Tr, "relative_to_rated": f}
         elif e == "viscous_friction":
             f = _u(rng, *S["viscous_pmsm"])
@@ -155,7 +184,7 @@ def draw_case(rng, idx: int, machines=("dc", "pmsm"), sizes: str = "normal") -> 
                 f = _u(rng, *S["viscous_dc"])
                 dB = f * P.B * _sgn(rng)
             else:
-                dB = f * Tr / 35.0
+                dB = f * Tr / (50.0 if kind == "induction" else 35.0)
             truth["parameters"]["B"] = max(P.B + dB, 0.0)
             sizes[e] = {"dB": truth["parameters"]["B"] - P.B, "relative_to_rated": f}
         elif e == "inertia_error":
@@ -195,6 +224,12 @@ def draw_case(rng, idx: int, machines=("dc", "pmsm"), sizes: str = "normal") -> 
             dT = _u(rng, *S["thermal"])
             sizes[e] = {"temperature_rise_K_target": dT}
             extras["thermal_target_K"] = dT
+        elif e == "deep_bar":
+            # the IM plant's deep-bar rotor (its bar ladder) switched on in the truth plant
+            # with drawn bar shares of Rr and Llr (the plant stage's deep_bar_params,
+            # DeepBarRotorParams; the plant's default 0.75, 0.55); its visibility is the
+            # excitation's slip frequency
+            sizes[e] = {"share_R": _u(rng, *S["deep_bar_R"]), "share_L": _u(rng, *S["deep_bar_L"])}
         elif e == "saturation":
             # the incremental q inductance falls by d at the rated current (atan flux map of
             # drive_core.pmsm_params.SaturationParams): (I_r / i_sat)^2 = d / (1 - d)
@@ -203,7 +238,7 @@ def draw_case(rng, idx: int, machines=("dc", "pmsm"), sizes: str = "normal") -> 
             extras["saturation"] = {"i_sat_q": i_sat}
             sizes[e] = {"i_sat_q_A": i_sat, "Lq_inc_drop_at_rated": d,
                         "k_sat_per_A2": 1.0 / (3.0 * i_sat ** 2)}
-    return {"index": idx, "kind": kind, "machine": DC if kind == "dc" else PMSM, "hidden": hidden,
+    return {"index": idx, "kind": kind, "machine": MACHINE_FILES[kind], "hidden": hidden,
             "sizes": sizes, "nominal_overrides": nominal, "truth_overrides": truth, "extras": extras,
             "voltages": voltages, "seed": int(rng.integers(0, 2 ** 31 - 1))}
 
@@ -218,6 +253,52 @@ def truth_extras(case: dict, duration: float = DURATION) -> dict:
         # (about 6 W: 1.5 R |i|^2 at ~3.5 A rms)
         ex["thermal"] = {"C_s": 6.0 * duration / case["extras"]["thermal_target_K"], "G_sa": 0.01, "G_sr": 0.0}
     return ex
+
+
+#: the DC benchmark excitation's mean copper loss R <i_a^2> [W] (measured: 11.9-13.0 W, i_a 1.35 A rms)
+DC_MEAN_LOSS = 12.5
+#: the DC truth winding: heat capacity of the copper [J/K] (about 1.5 kg) and its thermal time
+#: constant in multiples of the (accelerated) run it stands for
+DC_WINDING_C, DC_TAU_RUNS = 600.0, 5.0
+
+
+def truth_dc_thermal(case: dict, duration: float = DURATION) -> tuple[dict, float]:
+    """The DC truth plant's winding thermal network for a hidden winding temperature rise:
+    machine parameters ``C_w``, ``G_wa`` and the plant stage's ``thermal_speedup``.
+
+    The recording stands for ``speedup x duration`` of operation of a winding of heat capacity
+    :data:`DC_WINDING_C` whose thermal time constant ``C_w/G_wa`` is :data:`DC_TAU_RUNS` times
+    that, the speedup chosen so the benchmark's mean copper loss heats it by about the target
+    over the run (the exact rise is read from the plant at the end).
+    """
+    dT = case["extras"]["thermal_target_K"]
+    speedup = max(1.0, DC_WINDING_C * dT / (DC_MEAN_LOSS * duration))
+    G = DC_WINDING_C / (DC_TAU_RUNS * speedup * duration)
+    return {"C_w": DC_WINDING_C, "G_wa": G}, speedup
+
+
+#: the stator heating power per degree of the IM excitation [W] that brings the stator
+#: rise to about the target with C_s = IM_MEAN_LOSS duration / target (measured: the stator
+#: loss of ~100 W plus what the hotter rotor gives it; rises 1.65-2.1 x the target at 100 W)
+IM_MEAN_LOSS = 200.0
+
+
+def truth_im_plant(case: dict, duration: float = DURATION) -> dict:
+    """The IM truth plant's public parameters for the hidden effects: ``deep_bar`` on with the
+    drawn bar shares (``deep_bar_params``), and for
+    a winding temperature rise the thermal network on with heat capacities (``thermal_params``
+    ``C_s``, ``C_r``) small enough that the excitation's losses heat the stator by about the
+    target over the run (the rotor, with a quarter of the capacity and its own loss, by a
+    similar amount; the exact rises are read from the plant at the end), stepped every 10 ms."""
+    cfg = {"deep_bar": "deep_bar" in case["hidden"]}
+    if cfg["deep_bar"] and "share_R" in case["sizes"].get("deep_bar", {}):
+        d = case["sizes"]["deep_bar"]
+        cfg["deep_bar_params"] = json.dumps({"share_R": d["share_R"], "share_L": d["share_L"]})
+    if "thermal_target_K" in case["extras"]:
+        C_s = IM_MEAN_LOSS * duration / case["extras"]["thermal_target_K"]
+        cfg.update(thermal=True, thermal_period=0.01,
+                   thermal_params=json.dumps({"C_s": C_s, "C_r": 0.4 * C_s}))
+    return cfg
 
 
 def generate(case: dict, out: Path, duration: float = DURATION) -> Path:
@@ -238,11 +319,19 @@ def generate(case: dict, out: Path, duration: float = DURATION) -> Path:
     kind = case["kind"]
     sc = excitation_scenario(kind, case["nominal_overrides"], case["seed"], duration)
     # truth = the machine file + the hidden effect (the nominal detuning is the model's error)
-    tr = {k: v for k, v in case["truth_overrides"].items() if v}
+    tr = {k: dict(v) for k, v in case["truth_overrides"].items() if v}
     plant_ns = sc.nodes["plant"]
+    speedup = None
+    if kind == "dc" and "thermal_target_K" in case["extras"]:
+        winding, speedup = truth_dc_thermal(case, duration)
+        tr.setdefault("parameters", {}).update(winding)
     cfg = dict(plant_ns.config, machine_overrides=json.dumps(tr) if tr else "")
+    if speedup is not None:
+        cfg["thermal_speedup"] = speedup
     if kind == "pmsm":
         cfg["extras"] = json.dumps(truth_extras(case, duration))
+    if kind == "induction":
+        cfg.update(truth_im_plant(case, duration))
     truth_sc = dataclasses.replace(sc, nodes=dict(sc.nodes, plant=NodeSpec(
         plant_ns.package, plant_ns.executable, plant_ns.stage, config=cfg)))
     stages = truth_sc.stages()
@@ -261,6 +350,16 @@ def generate(case: dict, out: Path, duration: float = DURATION) -> Path:
         case["truth_end"] = {"T_s": m.T_s, "T_r": m.T_r}
         if "thermal_resistance" in case["hidden"]:
             case["sizes"]["thermal_resistance"]["temperature_rise_K"] = m.T_s - extras.thermal.T_amb
+    elif kind == "induction":
+        pl = plant_stage.plant
+        case["truth_end"] = {"T_s": pl.T_stator, "T_r": pl.T_rotor}
+        if "thermal_resistance" in case["hidden"]:
+            case["sizes"]["thermal_resistance"].update(temperature_rise_K=pl.T_stator - pl.ambient,
+                                                      rotor_temperature_rise_K=pl.T_rotor - pl.ambient)
+    elif "thermal_resistance" in case["hidden"]:
+        rise = plant_stage.plant.winding_temperature_rise
+        case["truth_end"] = {"theta_w": rise}
+        case["sizes"]["thermal_resistance"].update(temperature_rise_K=rise, thermal_speedup=speedup)
     return bag
 
 
@@ -271,7 +370,7 @@ MAGNITUDE_KEYS = {
     "current_sensor_offset": ("offset_A", "offset_A"), "current_sensor_gain": ("gain", "gain"),
     "cogging": ("amplitude_Nm", "amplitude_Nm"), "flux_harmonics": ("Psi_q6", "Psi_q6"),
     "thermal_resistance": ("temperature_rise_K", "temperature_rise_K"),
-    "saturation": ("i_sat_q_A", "i_sat_q_A"),
+    "saturation": ("i_sat_q_A", "i_sat_q_A"), "deep_bar": ("share_R", "share_R"),
 }
 
 
@@ -279,7 +378,7 @@ def magnitude_error(effect: str, truth: dict, found: dict, kind: str) -> float |
     """Relative error of the recovered size of ``effect`` against the truth (deviations from
     the machine file, so the nominal model's detuning does not count as an error)."""
     from drive_core.machines import load_machine
-    P = load_machine(DC if kind == "dc" else PMSM).parameters
+    P = load_machine(MACHINE_FILES[kind]).parameters
     t = f = None
     if effect == "back_emf_error":
         t = truth.get("relative")
@@ -300,7 +399,7 @@ def magnitude_error(effect: str, truth: dict, found: dict, kind: str) -> float |
     else:
         k = {"dead_time": "dead_time_s", "current_sensor_offset": "offset_A", "cogging": "amplitude_Nm",
              "flux_harmonics": "Psi_q6", "thermal_resistance": "temperature_rise_K",
-             "saturation": "i_sat_q_A"}.get(effect)
+             "saturation": "i_sat_q_A", "deep_bar": "share_R"}.get(effect)
         if k:
             t, f = truth.get(k), found.get(k)
     if t is None or f is None or not t:
@@ -474,13 +573,15 @@ def run_bench(n: int = 10, seed: int = 1, out: str | Path | None = None, machine
 
 def timing_bench(out: str | Path, duration: float = 20.0, progress=print) -> dict:
     """Wall time of ``rig diagnose`` (separate process) on a ``duration`` s recording at the
-    rig's control rate (10 kHz), one DC and one PMSM, each with one hidden effect."""
+    rig's control rate (10 kHz; the IM rig's 5 kHz), one DC, one PMSM and one IM, each with
+    one hidden effect."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     res = {}
     for kind, machine, truth, hidden in (
             ("dc", DC, {"parameters": {"T_coulomb": 0.16, "T_static": 0.19}}, ["coulomb_friction"]),
-            ("pmsm", PMSM, {}, ["cogging"])):
+            ("pmsm", PMSM, {}, ["cogging"]),
+            ("induction", IM, {}, ["deep_bar"])):
         case = {"index": 900 + len(res), "kind": kind, "machine": machine, "hidden": hidden, "sizes": {},
                 "nominal_overrides": {"parameters": {}}, "truth_overrides": truth,
                 "extras": {"cogging": {"a1": 0.1, "b1": 0.05}} if kind == "pmsm" else {},

@@ -23,14 +23,14 @@ def add_parsers(sub) -> None:
     s.add_argument("--n", type=int, default=10, help="number of recordings")
     s.add_argument("--seed", type=int, default=1)
     s.add_argument("--out", help="directory for bags, truth and results (default bags/diagnose-bench-<seed>)")
-    s.add_argument("--machines", default="dc,pmsm", help="comma-separated: dc, pmsm")
+    s.add_argument("--machines", default="dc,pmsm", help="comma-separated: dc, pmsm, induction")
     s.add_argument("--no-baseline", action="store_true", help="skip the PySINDy baseline")
     s.add_argument("--sizes", choices=("normal", "hard"), default="normal",
                    help="effect size ranges (hard: the low end, just above the tuning tolerances)")
     s.add_argument("--effect", help="only recordings hiding this effect (the draw conditioned on it), "
                                     "e.g. saturation")
     s.add_argument("--timing", action="store_true",
-                   help="instead: wall time of rig diagnose on a 20 s recording (DC and PMSM)")
+                   help="instead: wall time of rig diagnose on a 20 s recording (DC, PMSM and IM)")
     s.set_defaults(fn=cmd_bench)
 
 

@@ -2,7 +2,8 @@
 
 Steps (docs/diagnosis.md): read and validate the recording (:mod:`.signals`); choose the
 comparison path from what it carries (electrical + mechanical with voltages, mechanical
-only without); build the nominal model's residual equations (:mod:`.equations`); locate the
+only without); build the nominal model's residual equations (:mod:`.equations`; the
+induction machine's with its reconstructed rotor flux, :mod:`.im_equations`); locate the
 residual (:mod:`.locate`); fit every candidate of the effect library (:mod:`.effects`) and
 select by held-out improvement with a parameter penalty (:mod:`.fit`); report per-signal
 prediction errors before/after by multiple shooting on the held-out blocks
@@ -77,7 +78,8 @@ def _evidence(eff, found: list, th, sd, words: str) -> str:
            "dead_time": ("current_sign",), "inertia_error": ("acceleration",),
            "thermal_resistance": ("drift",), "current_sensor_offset": ("offset",),
            "viscous_friction": ("speed_region",), "back_emf_error": ("speed_region", "level"),
-           "current_sensor_gain": ("level",), "saturation": ("speed_region", "level")}.get(eff.name, ())
+           "current_sensor_gain": ("level",), "saturation": ("speed_region", "level"),
+           "deep_bar": ("slip",)}.get(eff.name, ())
     texts = [f["text"] for f in found if f["kind"] in rel]
     if eff.name in ("cogging",):
         texts = [f["text"] for f in found if f["kind"] == "order" and f["equation"] == "M"][:1] or texts
@@ -120,7 +122,14 @@ def diagnose(recording, model: str | Path | None = None, report_dir: str | Path 
         notes.append("only applied voltages recorded: converter effects (dead time) are inside the "
                      "measurement and cannot be seen")
     notes.append(f"nominal model: {nom.spec.name or nom.spec.machine} from {nom.source}")
-    if nom.extras is not None and nom.extras.saturation.active:
+    is_im = sig.machine == "induction"
+    if is_im:
+        im = ctx.a["im"]
+        notes.append(f"induction machine: rotor flux reconstructed by the current model (nominal rotor "
+                     f"equation driven by the measured current and speed); resistances at the "
+                     f"{im.temperatures} temperatures; nominal deep bar "
+                     f"{'on' if im.nom.deep_bar else 'off'}, thermal network {'on' if im.nom.thermal else 'off'}")
+    if not is_im and nom.extras is not None and nom.extras.saturation.active:
         notes.append("the nominal model's saturation (extras.saturation) is not in the residual "
                      "equations, which use the unsaturated inductances: a saturation found is the "
                      "whole of it, not a correction")
@@ -128,6 +137,10 @@ def diagnose(recording, model: str | Path | None = None, report_dir: str | Path 
     cands = fx.candidates(ctx)
     log: list[str] = []
     final, held_fit, chosen, table = sel.select(cands, log)
+    if is_im:
+        # the rotor-side effects' sizes: one Gauss-Newton pass about the fitted model
+        from .im_effects import relinearise
+        final.theta, final.sd = relinearise(sel, final, ctx)
     notes += log
     base_fit = sel.fit(sel.base)
     found = findings(ctx, base_fit.resid)
@@ -136,7 +149,9 @@ def diagnose(recording, model: str | Path | None = None, report_dir: str | Path 
     upd = copy.deepcopy(spec_map)
     upd.setdefault("converter", {})
     upd.setdefault("sensors", {})
-    if nom.extras is not None:
+    if is_im:
+        upd["extras"] = nom.extras.to_mapping()
+    elif nom.extras is not None:
         emf = nom.extras.flux.emf_coefficients(nom.spec.parameters.psi_pm)
         upd["extras"] = {"flux_emf": {"Psi_d6": emf.Psi_d6, "Psi_d12": emf.Psi_d12,
                                       "Psi_q6": emf.Psi_q6, "Psi_q12": emf.Psi_q12},
@@ -219,5 +234,8 @@ def write_outputs(diag: Diagnosis, json_out: Path, model_out: Path | None = None
                          + yaml.safe_dump(m, sort_keys=False))
     if diag.updated_extras:
         ex = model_out.with_name(model_out.stem + ".extras.yaml")
-        ex.write_text("# PMSM extras (drive_core.pmsm_params.PMSMExtras.from_mapping) fitted by rig diagnose\n"
+        head = ("# IM nominal-model extras (thermal / deep-bar switches and bar shares; read back by "
+                "rig diagnose --model) fitted by rig diagnose\n" if diag.machine == "induction" else
+                "# PMSM extras (drive_core.pmsm_params.PMSMExtras.from_mapping) fitted by rig diagnose\n")
+        ex.write_text(head
                       + yaml.safe_dump(_clean(diag.updated_extras), sort_keys=False))

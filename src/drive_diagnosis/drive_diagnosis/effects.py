@@ -214,7 +214,7 @@ class BackEMF(Effect):
             if abs(re) > 0.05:
                 out.append((self.name, params, f"{Kn[0]} {100 * re:+.1f} % ({kef:.4g}), {Kn[1]} {100 * rt:+.1f} %"))
             g = kef / ktf
-            if abs(g - 1.0) > 0.03:
+            if abs(g - 1.0) > GAIN_TOLERANCE:
                 out.append(("current_sensor_gain", {"gain": g, "gain_sd": float(np.hypot(sd[0] / ktf, kef * sd[1] / ktf ** 2))},
                             f"gain {g:.4f}: the torque constant seen through the current sensor is "
                             f"{ktf:.4g}, the back-EMF constant {kef:.4g}"))
@@ -266,6 +266,14 @@ class BackEMF(Effect):
                            if self.mode == "separate" else "")
 
 
+#: a current-sensor gain beyond this is named (|g - 1|). The signature is the ratio of the
+#: back-EMF constant seen in the voltage to the torque constant seen through the current in
+#: the motion; a detuned nominal model moves both alike (one physical constant, Kt = Ke in
+#: SI), so the ratio does not carry the nominal model's few-percent errors: on clean
+#: benchmark recordings it stays within 0.05 % once J, B and T_c are refined with it.
+GAIN_TOLERANCE = 0.005
+
+
 class SensorGain(Effect):
     name = "current_sensor_gain"
     key = "current_sensor_gain"
@@ -295,7 +303,7 @@ class SensorGain(Effect):
 
     def significant(self, th, sd, ctx):
         g = 1.0 / (1.0 - th[0])
-        return abs(g - 1.0) > 0.03, f"gain {g:.4f} ({100 * (g - 1):+.1f} %)"
+        return abs(g - 1.0) > GAIN_TOLERANCE, f"gain {g:.4f} ({100 * (g - 1):+.2f} %)"
 
     def parameters(self, th, sd, ctx):
         g = 1.0 / (1.0 - th[0])
@@ -419,7 +427,7 @@ class Coulomb(Effect):
     def apply(self, th, ctx, upd):
         P = upd["parameters"]
         P["T_coulomb"] = max(P.get("T_coulomb", 0.0) + th[0], 0.0)
-        if ctx.sig.machine == "dc":
+        if ctx.sig.machine in ("dc", "induction"):    # the plants with a breakaway torque
             if self.w_s is not None:
                 P["T_static"] = max(P["T_coulomb"] + th[1], P["T_coulomb"])
             elif P.get("T_static", 0.0) and P["T_static"] < P["T_coulomb"]:
@@ -521,11 +529,35 @@ class FluxHarmonics(Effect):
         return "extras.flux_emf"
 
 
+def expected_sign(ctx) -> np.ndarray:
+    """``E[sign(i_true) | measured] = erf(i_s / (sqrt 2 sigma))`` of the measured currents
+    ``i_s`` (DC: ``i_a``; PMSM: the phase currents about their common offset, ``i_sign`` of
+    :func:`drive_diagnosis.equations.build`; else the phase currents) with the noise of a
+    reading about the true current, ``sigma`` (:func:`drive_diagnosis.equations.current_sigma`).
+
+    The converter's error follows the sign of the *true* current; near a zero crossing the
+    measured one reads the wrong sign or 0 a good part of the time, and a hard sign then puts
+    the full ``2 dV`` step as an outlier into the voltage residual at every crossing. The
+    expected sign is the least-squares regressor given what was measured. (Wider
+    transitions, ``erf(i / (sqrt 2 k sigma))`` with k = 4, 16 as variants, and the sign of
+    low-passed phase currents were tried on the benchmark's saturation-with-dead-time
+    recordings: never chosen, resp. worse.)
+    """
+    from scipy.special import erf
+
+    from .equations import current_sigma
+    i = ctx.a["i"] if ctx.sig.machine == "dc" else ctx.a.get("i_sign", ctx.sig.i_abc)
+    sigma = current_sigma(ctx.spec)
+    if not sigma > 0.0:
+        return np.sign(i)
+    return erf(i / (math.sqrt(2.0) * sigma))
+
+
 def dq_deadtime_unit(ctx):
-    """Rotor-frame voltage error of a unit per-leg error ``-sign(i_x)`` (zero sequence removed)."""
+    """Rotor-frame voltage error of a unit per-leg error ``-sign(i_x)`` (zero sequence removed;
+    the sign as :func:`expected_sign` of the phase currents)."""
     from .signals import clarke, park
-    i = ctx.sig.i_abc
-    e = -np.sign(i)
+    e = -expected_sign(ctx)
     al, be = clarke(e[:, 0], e[:, 1], e[:, 2])
     return park(ctx.a["the_mid"], al, be)
 
@@ -543,7 +575,7 @@ class DeadTime(Effect):
 
     def regressors(self, ctx):
         if ctx.sig.machine == "dc":
-            return {"E": ctx.a["sgi"][:, None]}
+            return {"E": expected_sign(ctx)[:, None]}
         ud, uq = dq_deadtime_unit(ctx)
         return {"Ed": -ud[:, None], "Eq": -uq[:, None]}
 
@@ -563,11 +595,12 @@ class DeadTime(Effect):
         return "converter.dead_time"
 
 
-def thermal_shape(ctx, tau: float) -> np.ndarray:
+def thermal_shape(ctx, tau: float, scale: bool = False):
     """Normalised temperature rise of a first-order thermal network driven by the copper loss.
 
     ``tau dx/dt = P_cu(t)/mean(P_cu) - x``, ``x(0) = 0``, scaled to ``x(t_end) = 1``
-    (``tau = inf``: the accumulated loss).
+    (``tau = inf``: the accumulated loss, ``x = int P_cu/mean(P_cu) dt``). With ``scale``
+    also ``(x_end, mean(i^2))`` of the unscaled ``x`` [-, or s for tau = inf; A^2].
     """
     a = ctx.a
     sq = a["i"] ** 2 if ctx.sig.machine == "dc" else a["i_d"] ** 2 + a["i_q"] ** 2
@@ -579,6 +612,8 @@ def thermal_shape(ctx, tau: float) -> np.ndarray:
         from scipy.signal import lfilter
         b = 1.0 - math.exp(-dt / tau)
         x = lfilter([b], [1.0, -(1.0 - b)], u)
+    if scale:
+        return x / max(x[-1], 1e-12), float(x[-1]), float(np.mean(sq))
     return x / max(x[-1], 1e-12)
 
 
@@ -601,17 +636,59 @@ class ThermalResistance(Effect):
             return {"E": (a["i_m"] * x)[:, None]}
         return {"Ed": (a["id_m"] * x)[:, None], "Eq": (a["iq_m"] * x)[:, None]}
 
+    def _alpha(self, ctx):
+        if ctx.sig.machine == "dc":
+            return ctx.P.alpha_w
+        return ctx.model.extras.thermal.alpha_cu
+
     def _dT(self, th, ctx):
-        alpha = ctx.model.extras.thermal.alpha_cu if ctx.model.extras is not None else 3.93e-3
-        return th[0] / (alpha * ctx.P.R)
+        return th[0] / (self._alpha(ctx) * ctx.P.R)
+
+    def winding(self, th, ctx) -> dict | None:
+        """The DC winding thermal network (DCMachineParams ``C_w``, ``G_wa``) this fit amounts
+        to: ``C_w dtheta/dt = R i^2 - G_wa theta`` gives ``theta = R <i^2> x / G_wa`` with
+        ``tau = C_w / G_wa`` (``tau = inf``: ``G_wa = 0``, ``theta = R <i^2> x / C_w``, ``x``
+        in s), ``x`` the unscaled :func:`thermal_shape`, matched to the fitted end rise; then
+        corrected (a few fixed-point steps) so that the plant's own network, whose loss
+        grows with the resistance ``R (1 + alpha_cu theta)``
+        (:func:`drive_plant.plant_kernels.winding_response`), driven by the recorded current
+        ends at the fitted rise."""
+        dT = self._dT(th, ctx)
+        if not dT > 0.0:
+            return None
+        from drive_plant.plant_kernels import motor_parameters, winding_response
+        _, x_end, mi2 = thermal_shape(ctx, self.tau, scale=True)
+        k = ctx.P.R * mi2 * x_end / dT
+        finite = math.isfinite(self.tau)
+        i = np.ascontiguousarray(ctx.a["i"], dtype=float)
+
+        def net(k):
+            return {"C_w": k * self.tau, "G_wa": k} if finite else {"C_w": k, "G_wa": 0.0}
+        for _ in range(4):
+            P = ctx.P.replace(**net(k), alpha_cu=self._alpha(ctx))
+            end = float(winding_response(i, ctx.sig.dt, motor_parameters(P))[-1])
+            if not end > 0.0:
+                break
+            k *= end / dT
+        return net(k)
 
     def significant(self, th, sd, ctx):
         dT = self._dT(th, ctx)
         return dT > 8.0, f"R +{100 * th[0] / ctx.P.R:.1f} % by the end, a winding temperature rise of {dT:.0f} K"
 
     def parameters(self, th, sd, ctx):
-        return {"dR_end_ohm": float(th[0]), "dR_end_sd": float(sd[0]),
-                "temperature_rise_K": self._dT(th, ctx), "tau_s": self.tau}
+        out = {"dR_end_ohm": float(th[0]), "dR_end_sd": float(sd[0]),
+               "temperature_rise_K": float(self._dT(th, ctx)), "tau_s": self.tau}
+        if ctx.sig.machine == "dc":
+            out.update(self.winding(th, ctx) or {})
+        return out
+
+    def apply(self, th, ctx, upd):
+        w = self.winding(th, ctx) if ctx.sig.machine == "dc" else None
+        if w is None:
+            return "not representable in the rig's machine file (reported only)"
+        upd["parameters"].update(w, alpha_cu=self._alpha(ctx))
+        return "parameters C_w, G_wa, alpha_cu (the DC plant's winding thermal network, from the start temperature)"
 
 
 class Saturation(Effect):
@@ -662,7 +739,11 @@ class Saturation(Effect):
 
 
 def candidates(ctx: Context) -> list[Effect]:
-    """Every applicable candidate variant for this recording."""
+    """Every applicable candidate variant for this recording (induction machine:
+    :func:`drive_diagnosis.im_effects.candidates_im`)."""
+    if ctx.sig.machine == "induction":
+        from .im_effects import candidates_im
+        return candidates_im(ctx)
     T = max(ctx.sig.t[-1], 1e-3)
     out: list[Effect] = [BackEMF("common"), BackEMF("separate"), SensorGain(), SensorOffset(),
                          Inertia(), Viscous(), Coulomb(), Coulomb(5.0), Coulomb(15.0),

@@ -84,6 +84,14 @@ class Equation:
         return lowpass(x, self.f_cut, dt)
 
 
+def current_sigma(spec) -> float:
+    """Standard deviation of a current reading about the true current [A]: sensor noise and
+    the ADC's quantisation ``q / sqrt 12``, ``q = 2 adc_range / 2^adc_bits`` (nominal sensors)."""
+    sn = spec.sensors
+    q = 2.0 * sn.adc_range / 2.0 ** sn.adc_bits
+    return float(np.sqrt(sn.current_noise ** 2 + q * q / 12.0))
+
+
 def lowpass(x: np.ndarray, f_cut: float, dt: float) -> np.ndarray:
     """Zero-phase 4th-order Butterworth low-pass along axis 0 (forward-backward)."""
     fs = 1.0 / dt
@@ -134,7 +142,11 @@ def _diff(x: np.ndarray, dt: float) -> np.ndarray:
 
 
 def build(sig: DriveSignals, model: NominalModel) -> Context:
-    """Residual equations of ``model`` on ``sig`` (module docstring)."""
+    """Residual equations of ``model`` on ``sig`` (module docstring; the induction machine:
+    :func:`drive_diagnosis.im_equations.build_im`)."""
+    if sig.machine == "induction":
+        from .im_equations import build_im
+        return build_im(sig, model)
     ctx = Context(sig, model)
     dt, n = sig.dt, sig.n
     a = ctx.a
@@ -166,13 +178,21 @@ def build(sig: DriveSignals, model: NominalModel) -> Context:
     if sig.machine == "dc":
         i = sig.i_a
         i_m, di = _mid(i), _diff(i, dt)
-        a.update(i=i, i_m=i_m, di=di, sg=np.sign(w_s), sgi=np.sign(i))
+        a.update(i=i, i_m=i_m, di=di, sg=np.sign(w_s))
         T_e = P.Kt * i
         a["T_e"] = T_e
         y_m = T_e - P.B * w_c - P.T_coulomb * np.sign(w_s) - T_L - P.J * acc
         ctx.eqs["M"] = Equation("M", y_m, "N m", "theta_m", 2, P.J, "dJ", m_mask, f_m)
         if sig.has_voltage:
-            y_e = sig.v - P.R * i_m - P.L * di - P.Ke * w_int
+            R_w = P.R
+            if P.thermal:
+                # the nominal model's winding network (DCMachineParams C_w, G_wa) driven by the
+                # measured current: the plant's resistance of each period
+                from drive_plant.plant_kernels import motor_parameters, winding_response
+                pm = motor_parameters(P, model.thermal_speedup)
+                R_w = P.R * (1.0 + P.alpha_w * winding_response(np.ascontiguousarray(i, dtype=float), dt, pm))
+                a["R_w"] = R_w
+            y_e = sig.v - R_w * i_m - P.L * di - P.Ke * w_int
             ctx.eqs["E"] = Equation("E", y_e, "V", "ia", 1, P.L, "dL", e_mask, f_e)
     else:
         ex = model.extras
@@ -215,6 +235,10 @@ def build(sig: DriveSignals, model: NominalModel) -> Context:
             y_q = sig.v_q - Rm * iq_m - P.Lq * diq - we_int * (P.Ld * id_m + sm * Pq_m)
             ctx.eqs["Ed"] = Equation("Ed", y_d, "V", "id", 1, P.Ld, "dLd", e_mask, f_e)
             ctx.eqs["Eq"] = Equation("Eq", y_q, "V", "iq", 1, P.Lq, "dLq", e_mask, f_e)
+            if sig.i_abc is not None:
+                # the phase currents about a common sensor offset (the median zero sequence:
+                # the true currents sum to zero), whose signs the dead-time error follows
+                a["i_sign"] = sig.i_abc - float(np.median(sig.i_abc.sum(axis=1) / 3.0))
         if sig.i_abc is not None:
             y_z = sig.i_abc.sum(axis=1) / 3.0
             ctx.eqs["Z"] = Equation("Z", y_z, "A", "i0", 0, 1.0, None, valid.copy(), f_e)

@@ -84,7 +84,11 @@ class Selector:
             s[::q] = True
             self.stride[e] = s
             self.neff[e] = min(1.0, 2.0 * ctx.eqs[e].f_cut * dt * q)
-        base = Refinement()
+        if ctx.sig.machine == "induction":
+            from .im_effects import IMRefinement
+            base = IMRefinement()
+        else:
+            base = Refinement()
         self.base = [design(base, ctx)] if base.applicable(ctx) else []
         self.w = {e: 1.0 for e in self.eq_names}
         f0 = self.fit(self.base, mask=self.train)
@@ -98,7 +102,7 @@ class Selector:
         mask = self.train if mask is None else mask
         ks = [d.k for d in designs]
         K = sum(ks)
-        rows_X, rows_y = [], []
+        rows_X, rows_y, rows_e = [], [], []
         for e in self.eq_names:
             eq = ctx.eqs[e]
             m = eq.mask & mask & self.stride[e]
@@ -110,6 +114,7 @@ class Selector:
                 j += d.k
             rows_X.append(X * self.w[e])
             rows_y.append(eq.yf[m] * self.w[e])
+            rows_e.append(np.full(len(X), len(rows_e)))
         X = np.concatenate(rows_X) if rows_X else np.zeros((0, K))
         y = np.concatenate(rows_y) if rows_y else np.zeros(0)
         if K:
@@ -118,11 +123,25 @@ class Selector:
             theta_s, *_ = np.linalg.lstsq(X / scale, y, rcond=1e-10)
             theta = theta_s / scale
             r = y - X @ theta
-            dof = max(len(y) - K, 1)
-            nf = np.mean([self.neff[e] for e in self.eq_names])
-            s2 = float(r @ r) / dof / max(nf, 1e-6)
+            dof_f = len(y) / max(len(y) - K, 1)
+            # the residual variance of each equation, per independent sample (its filter's
+            # n_eff): the weights were set on the refined nominal residual, so after an effect
+            # is fitted one equation may be far quieter than another, and one pooled variance
+            # would lend the noisier equation's scatter to parameters the quieter one carries.
+            # Sandwich covariance A^-1 (sum_e s2_e X_e'X_e) A^-1, A = X'X.
+            eq_of = np.concatenate(rows_e) if rows_e else np.zeros(0, int)
+            Xs = X / scale
             try:
-                cov = np.linalg.pinv((X / scale).T @ (X / scale)) * s2
+                Ainv = np.linalg.pinv(Xs.T @ Xs)
+                B = np.zeros((K, K))
+                for j, e in enumerate(self.eq_names):
+                    sel = eq_of == j
+                    if sel.any():
+                        # (floored: the rows are scaled to unit rms of the refined nominal
+                        # residual, and an equation an effect explains exactly is not certainty)
+                        s2_e = max(float(r[sel] @ r[sel]) / sel.sum(), 1e-12) * dof_f / max(self.neff[e], 1e-6)
+                        B += s2_e * (Xs[sel].T @ Xs[sel])
+                cov = Ainv @ B @ Ainv
                 sd = np.sqrt(np.clip(np.diag(cov), 0, None)) / scale
                 sd[sd <= 0] = np.inf
             except np.linalg.LinAlgError:

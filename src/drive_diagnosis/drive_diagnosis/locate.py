@@ -12,7 +12,9 @@ per equation. The findings:
   when the two are opposite), for positive and negative current (dead-time-like);
 * **acceleration** — the residual's projection on the acceleration (inertia-like);
 * **slow drift** — the residual per ampere in 8 time blocks, its trend over the run;
-* **time windows** — the block where the residual is largest.
+* **time windows** — the block where the residual is largest;
+* **slip frequency** (induction machine) — rms of the residual in quartiles of the
+  reconstructed ``|f_slip|`` (a deep-bar rotor shows at high slip frequency).
 """
 
 from __future__ import annotations
@@ -43,6 +45,24 @@ def order_spectrum(r: np.ndarray, theta: np.ndarray, omega: np.ndarray, mask: np
         z = np.sum(rr * w * np.exp(-1j * k * th))
         amp[j] = 2.0 * abs(z) / w.sum()
     return orders, amp
+
+
+def _slip_finding(ctx, e: str, r: np.ndarray, m: np.ndarray, what: str, unit: str, rms: float) -> list:
+    """Induction machine: the residual against the (reconstructed) slip frequency, in quartiles
+    of ``|f_slip|`` (a deep-bar rotor shows where the slip frequency is high)."""
+    f = np.abs(ctx.a["f_slip"])
+    sel = m & np.isfinite(r)
+    if sel.sum() < 200:
+        return []
+    qs = np.quantile(f[sel], [0.25, 0.5, 0.75])
+    bins = np.digitize(f[sel], qs)
+    rr = [float(np.sqrt(np.mean(r[sel][bins == b] ** 2))) if (bins == b).any() else 0.0 for b in range(4)]
+    edges = [0.0, *qs, float(f[sel].max())]
+    if rr[3] > 1.5 * max(rr[0], 1e-300) and rr[3] > 0.5 * rms:
+        return [{"equation": e, "kind": "slip", "value": rr[3],
+                 "text": f"{what} grows with the slip frequency: {_fmt(rr[3], unit)} rms at |f_slip| "
+                         f"{edges[3]:.1f}..{edges[4]:.1f} Hz vs {_fmt(rr[0], unit)} below {edges[1]:.1f} Hz"}]
+    return []
 
 
 def _fmt(x: float, unit: str) -> str:
@@ -170,11 +190,14 @@ def findings(ctx, resid: dict) -> list[dict]:
                 change = slope * t[-1]
                 scatter = np.std(ks[ok] - np.polyval(np.polyfit(tb[ok], ks[ok], 1), tb[ok]))
                 explained = abs(change) * float(np.sqrt(np.mean(i[m] ** 2))) / 2
-                if abs(change) > 0.02 * ctx.P.R and abs(change) > 3 * scatter and explained > 0.3 * rms:
+                R = getattr(ctx.P, "R", None) or ctx.P.Rs
+                if abs(change) > 0.02 * R and abs(change) > 3 * scatter and explained > 0.3 * rms:
                     out.append({"equation": e, "kind": "drift", "value": float(change),
                                 "text": f"{what} per ampere drifts by {change:+.3g} ohm over the run "
-                                        f"({100 * change / ctx.P.R:+.1f} % of R): a resistance changing with "
-                                        f"temperature"})
+                                        f"({100 * change / R:+.1f} % of {'Rs' if sig.machine == 'induction' else 'R'}): "
+                                        f"a resistance changing with temperature"})
+        if sig.machine == "induction" and e != "Z":
+            out += _slip_finding(ctx, e, r, m, what, unit, rms)
         # time windows
         rb = [float(np.sqrt(np.mean(r[m & (blocks == b)] ** 2))) if (m & (blocks == b)).any() else 0.0
               for b in range(8)]

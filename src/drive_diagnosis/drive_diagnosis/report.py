@@ -22,6 +22,34 @@ def _plt():
     return plt
 
 
+def _slip_figure(plt, ctx, base_fit, held_fit, out: Path):
+    """Induction machine: rms of the q-voltage and torque residuals in bins of the
+    reconstructed slip frequency, before and after (a deep-bar rotor rises with it)."""
+    f = np.abs(ctx.a["f_slip"])
+    eqs = [e for e in ("Eq", "M") if e in ctx.eqs]
+    fig, axes = plt.subplots(1, len(eqs), figsize=(5 * len(eqs), 3.4), squeeze=False)
+    for ax, e in zip(axes[0], eqs):
+        m = ctx.eqs[e].mask
+        if m.sum() < 100:
+            continue
+        edges = np.unique(np.quantile(f[m], np.linspace(0, 1, 11)))
+        c = 0.5 * (edges[1:] + edges[:-1])
+        for r, lab in ((base_fit.resid[e], "before (refined nominal)"), (held_fit.resid[e], "after")):
+            idx = np.clip(np.digitize(f[m], edges) - 1, 0, len(c) - 1)
+            rr = [np.sqrt(np.mean(r[m][idx == b] ** 2)) if (idx == b).any() else np.nan for b in range(len(c))]
+            ax.plot(c, rr, "o-", ms=3, label=lab)
+        ax.set_xlabel("|slip frequency| [Hz] (reconstructed)")
+        ax.set_ylabel(f"{e} residual rms [{ctx.eqs[e].unit}]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle("Residual against the slip frequency (deep-bar signature)")
+    fig.tight_layout()
+    p = out / "diagnosis_slip.png"
+    fig.savefig(p, dpi=80)
+    plt.close(fig)
+    return p
+
+
 def write_report(diag, out: Path) -> Path:
     plt = _plt()
     out.mkdir(parents=True, exist_ok=True)
@@ -112,6 +140,11 @@ def write_report(diag, out: Path) -> Path:
     fig.savefig(p, dpi=80)
     plt.close(fig)
     figs.append(("Residual vs angle and speed", p))
+
+    if sig.machine == "induction":
+        p = _slip_figure(plt, ctx, base_fit, held_fit, out)
+        if p is not None:
+            figs.append(("Residual vs slip frequency", p))
 
     lines = [f"# Diagnosis of `{Path(sig.source).name}`", "",
              f"- machine: {diag.machine}; comparison path: {diag.path}",

@@ -6,21 +6,25 @@ Input is a rosbag2/MCAP recording or a CSV with its sidecar (``shared/design/rig
 
 * currents: DC ``ia``; PMSM ``ia, ib, ic`` (or ``id, iq`` columns), turned into the rotor
   frame with ``theta_e = p theta_m`` (amplitude-invariant Park, d axis on the magnet, the
-  encoder zero aligned with it as in the rig);
+  encoder zero aligned with it as in the rig); induction machine ``ia, ib, ic`` in the
+  stationary frame (Clarke; the rotor-flux frame is the diagnosis's reconstruction,
+  :mod:`drive_diagnosis.im_equations`);
 * motion: the unwrapped angle ``theta_m`` (preferred: every speed and acceleration is a
   difference of it) or, failing that, the speed ``omega_m``;
 * voltages, optional: the references ``va_ref..`` (passed through the *nominal* converter
   model, so that a converter effect such as dead time is left in the residual) or the
   applied voltages ``va..`` (period averages stamped at the end of their period);
-* the load-machine torque command (through the nominal load lag) — absent means zero load,
-  said in a note.
+* the load-machine torque command (through the nominal load lag), required: the mechanical
+  equation needs the load torque, and a load left out would be named as missing physics
+  (record a column of zeros for an unloaded shaft);
+* winding/magnet temperatures, optional, at any rate (slow signals: interpolated and held).
 
 Checks (each a :class:`~drive_core.errors.RigError` that names the problem): missing
 signals, too short (< 0.2 s or < 400 samples), non-uniform sampling (a gap longer than 1.5
 median periods), NaN/inf in a used signal beyond 0.5 % of the samples (isolated ones are
 interpolated, with a note). Signals on another time base (mixed rates) are interpolated
-linearly onto the current grid, with a note; a signal sampled more than 20 times slower than
-the currents is refused.
+linearly onto the current grid, with a note; a fast signal sampled more than 20 times slower than
+the currents is refused (temperatures are slow signals, taken at any rate).
 """
 
 from __future__ import annotations
@@ -52,8 +56,10 @@ class NominalModel:
         Machine, converter, sensors and load machine (the machine YAML the rig loads).
     extras : PMSMExtras or None
         PMSM non-ideal parts the nominal model already carries (flux harmonics, cogging,
-        iron loss), from the recording's description (the plant's ``harmonics``/``cogging``
-        switches applied to :func:`drive_core.pmsm_params.grcar_pmac_extras`).
+        iron loss), from a rig recording's description (the plant's ``harmonics``/``cogging``
+        switches applied to :func:`drive_core.pmsm_params.grcar_pmac_extras`), or from the
+        model file's ``<stem>.extras.yaml``; a sidecar or a foreign description naming only
+        the machine carries none (no iron loss unless ``thermal.k_h``/``k_e`` are given).
     source : str
         Where the model came from (for the report).
     """
@@ -61,6 +67,8 @@ class NominalModel:
     spec: MachineSpec
     extras: object = None
     source: str = ""
+    #: DC: the plant stage's ``thermal_speedup`` of the described run (divides ``C_w``)
+    thermal_speedup: float = 1.0
 
     @property
     def machine(self) -> str:
@@ -87,6 +95,9 @@ class DriveSignals:
     v: np.ndarray | None = None          # DC: voltage applied over [t_k, t_k+1] [V]
     v_d: np.ndarray | None = None        # PMSM: over [t_k, t_k+1], rotor frame [V]
     v_q: np.ndarray | None = None
+    i_alpha: np.ndarray | None = None    # induction: stator current, stationary frame [A]
+    i_beta: np.ndarray | None = None
+    v_s: np.ndarray | None = None        # induction: complex stator voltage over [t_k, t_k+1] [V]
     v_source: str = "none"               # "command" | "applied" | "none"
     T_L: np.ndarray | None = None        # load torque at t_k through the nominal lag [N m]
     temp_stator: np.ndarray | None = None
@@ -147,10 +158,17 @@ def nominal_model(rec, model_file: str | Path | None = None) -> NominalModel:
     extras = None
     if spec.machine == "pmsm":
         from drive_core.pmsm_params import PMSMExtras
+        nodes = desc.get("nodes")
+        plant_node = nodes.get("plant") if isinstance(nodes, dict) else None     # the rig's own run
         if extras_map is not None:
-            extras = PMSMExtras.from_mapping(extras_map, "model extras")
+            extras = PMSMExtras.from_mapping(_no_iron_loss_unless_given(extras_map), "model extras")
+        elif not isinstance(plant_node, dict):
+            # a sidecar / foreign description: the machine it names and nothing else (the
+            # Grcar PMAC's harmonics, cogging and iron loss are the rig's plant, not every PMSM's)
+            extras = PMSMExtras.from_mapping(_no_iron_loss_unless_given({}), "model extras")
+            source += " (no flux harmonics, cogging or iron loss: it names none)"
         else:
-            plant_cfg = (desc.get("nodes", {}).get("plant", {}) or {}).get("parameters", {}) or {}
+            plant_cfg = (plant_node.get("parameters", {}) or {})
             extras = grcar_pmac_extras()
             if not plant_cfg.get("harmonics", False):
                 extras = extras.replace(flux=FluxHarmonics())
@@ -158,7 +176,61 @@ def nominal_model(rec, model_file: str | Path | None = None) -> NominalModel:
                 extras = extras.replace(cogging=CoggingParams())
             # the plant stage's sized extras (drive_plant.pmsm_plant_stage, parameter "extras")
             extras = extras.with_overrides(plant_cfg.get("extras") or "", "the description's plant.extras")
-    return NominalModel(spec=spec, extras=extras, source=source)
+    elif spec.machine == "induction":
+        extras = _im_nominal(desc, extras_map, model_file is not None)
+    speedup = 1.0
+    if spec.machine == "dc" and model_file is None and spec.parameters.thermal:
+        plant_cfg = (desc.get("nodes", {}).get("plant", {}) or {}).get("parameters", {}) or {}
+        speedup = float(plant_cfg.get("thermal_speedup", 1.0) or 1.0)
+    return NominalModel(spec=spec, extras=extras, source=source, thermal_speedup=speedup)
+
+
+def _no_iron_loss_unless_given(extras_map) -> dict:
+    """A PMSM extras mapping with the iron-loss coefficients ``k_h``, ``k_e`` of the thermal
+    section (``P_fe = s^2 (k_h |omega_e| + k_e omega_e^2)``, drive_core.pmsm_params) zero
+    unless it gives them (the :class:`PMSMThermalParams` defaults are the Grcar PMAC's)."""
+    m = dict(extras_map) if isinstance(extras_map, dict) else extras_map
+    if isinstance(m, dict) and (m.get("thermal") is None or isinstance(m.get("thermal"), dict)):
+        m["thermal"] = {"k_h": 0.0, "k_e": 0.0, **(m.get("thermal") or {})}
+    return m
+
+
+def _im_nominal(desc: dict, extras_map: dict | None, from_file: bool):
+    """The IM's nominal thermal and deep-bar switches: the description's plant parameters
+    (``thermal``, ``deep_bar``, ``ambient``, ``thermal_period``, ``thermal_params``,
+    ``deep_bar_params``), or for a
+    model file its ``<stem>.extras.yaml`` (keys ``thermal``, ``deep_bar``, ``deep_bar_shares``,
+    ``ambient``; absent: a plain T circuit with constant parameters)."""
+    import json
+
+    from drive_core.im_params import DeepBarRotorParams
+
+    from .im_equations import IMNominal
+    if from_file:
+        m = extras_map or {}
+        shares = m.get("deep_bar_shares") or {}
+        deep = bool(m.get("deep_bar", False))
+        d = DeepBarRotorParams()
+        return IMNominal(thermal=bool(m.get("thermal", False)), deep_bar=deep,
+                         ambient=float(m.get("ambient", 20.0)),
+                         thermal_params=dict(m.get("thermal_params") or {}),
+                         share_R=float(shares.get("share_R", d.share_R)) if deep else 0.0,
+                         share_L=float(shares.get("share_L", d.share_L)) if deep else 0.0)
+    cfg = (desc.get("nodes", {}).get("plant", {}) or {}).get("parameters", {}) or {}
+    tp = cfg.get("thermal_params") or {}
+    if isinstance(tp, str):
+        tp = json.loads(tp) if tp.strip() else {}
+    deep = bool(cfg.get("deep_bar", True)) if cfg else False
+    db = cfg.get("deep_bar_params") or {}
+    if isinstance(db, str):
+        from drive_plant.im_plant_stage import deep_bar_params
+        d = deep_bar_params(db) or DeepBarRotorParams()
+    else:
+        d = DeepBarRotorParams.from_mapping(db, "description plant.deep_bar_params")
+    return IMNominal(thermal=bool(cfg.get("thermal", True)) if cfg else False, deep_bar=deep,
+                     ambient=float(cfg.get("ambient", 20.0)), thermal_period=float(cfg.get("thermal_period", 0.1)),
+                     thermal_params=dict(tp), share_R=d.share_R if deep else 0.0,
+                     share_L=d.share_L if deep else 0.0)
 
 
 def _col(rec, name: str):
@@ -173,7 +245,15 @@ def _col(rec, name: str):
     return np.asarray(t, dtype=float), x
 
 
-def _on_grid(name: str, tx, t: np.ndarray, notes: list, required: bool = True) -> np.ndarray:
+def _on_grid(name: str, tx, t: np.ndarray, notes: list, required: bool = True,
+             slow: bool = False) -> np.ndarray:
+    """``tx = (t_s, x)`` on the current grid ``t``: as is when on it, else linear interpolation.
+
+    ``slow``: a slowly varying signal (a temperature: thermal time constants of seconds to
+    hours) sampled at any rate, even a single sample, is interpolated linearly between its
+    samples and held at the ends; a fast signal sampled more than 20 x slower than the
+    currents is refused (its interpolation would be a different signal).
+    """
     ts, x = tx
     bad = ~np.isfinite(x)
     if bad.any():
@@ -186,6 +266,11 @@ def _on_grid(name: str, tx, t: np.ndarray, notes: list, required: bool = True) -
         x = np.interp(ts, ts[~bad], x[~bad])
     if len(ts) == len(t) and np.allclose(ts, t, atol=1e-9, rtol=0):
         return x
+    if slow:
+        period = (ts[-1] - ts[0]) / (len(ts) - 1) if len(ts) > 1 else float("inf")
+        notes.append(f"{name}: a slow signal ({len(ts)} sample(s), period {period:.4g} s), interpolated "
+                     f"linearly onto the current grid and held at the ends")
+        return np.interp(t, ts, x)
     if len(ts) < 2:
         raise RigError(f"signal {name}: only {len(ts)} sample(s)")
     ratio = (t[-1] - t[0]) / max(len(t) - 1, 1) / max((ts[-1] - ts[0]) / (len(ts) - 1), 1e-12)
@@ -236,16 +321,53 @@ def clarke(a, b, c):
     return alpha, beta
 
 
+def _prepare_im(rec, spec, sig: DriveSignals, t, n: int, notes: list, where: str, ia) -> None:
+    """Induction machine: stationary-frame stator current and voltage (seed 000's rig).
+
+    Voltage references pass through the nominal :class:`~drive_plant.im_plant.ThreePhaseInverter`
+    with overmodulation (the IM plant's default) and the nominal dead time, with the signs of
+    the measured currents at ``t_k``; applied voltages (period averages stamped at the
+    period's end) are shifted onto their period.
+    """
+    ib, ic = _col(rec, "ib"), _col(rec, "ic")
+    if ib is None or ic is None:
+        raise RigError(f"{where}: missing signal: phase currents ib and ic (an induction-machine "
+                       f"recording needs all three)")
+    iabc = np.stack([_on_grid("ia", ia, t, notes), _on_grid("ib", ib, t, notes),
+                     _on_grid("ic", ic, t, notes)], axis=1)
+    sig.i_abc = iabc
+    sig.i_alpha, sig.i_beta = clarke(iabc[:, 0], iabc[:, 1], iabc[:, 2])
+    refs = [_col(rec, c) for c in ("va_ref", "vb_ref", "vc_ref")]
+    apps = [_col(rec, c) for c in ("va", "vb", "vc")]
+    if all(r is not None for r in refs):
+        from drive_plant.im_plant import ThreePhaseInverter
+        inv = ThreePhaseInverter(spec.converter, overmodulation=True)
+        vr = np.stack([_on_grid(c, r, t, notes) for c, r in zip(("va_ref", "vb_ref", "vc_ref"), refs)], 1)
+        vab = np.array([inv.applied_vector(tuple(vr[k]), tuple(iabc[k])) for k in range(n)])
+        sig.v_s = vab[:, 0] + 1j * vab[:, 1]
+        sig.v_source = "command"
+    elif all(a is not None for a in apps):
+        va = np.stack([_on_grid(c, r, t, notes) for c, r in zip(("va", "vb", "vc"), apps)], 1)
+        va = np.concatenate([va[1:], va[-1:]])
+        al, be = clarke(va[:, 0], va[:, 1], va[:, 2])
+        sig.v_s = al + 1j * be
+        sig.v_source = "applied"
+
+
 def prepare(rec, model: NominalModel) -> DriveSignals:
     """Turn a Recording into :class:`DriveSignals` for ``model``'s machine (all checks here)."""
     spec = model.spec
     kind = spec.machine
     where = f"recording {rec.path}"
     notes: list[str] = []
-    if kind not in ("dc", "pmsm"):
-        raise RigError(f"{where}: diagnosis of a {kind!r} machine is not implemented yet "
-                       f"(dc and pmsm are); see docs/diagnosis.md")
+    if kind not in ("dc", "pmsm", "induction"):
+        raise RigError(f"{where}: diagnosis of a {kind!r} machine is not implemented "
+                       f"(dc, pmsm and induction are); see docs/diagnosis.md")
     ia = _col(rec, "ia")
+    if kind == "induction" and ia is None:
+        raise RigError(f"{where}: missing signal: phase currents ia, ib, ic (topic /rig/plant/phase_currents "
+                       f"or CSV columns); the induction machine's diagnosis needs the stator current "
+                       f"in the stationary frame (id/iq columns name no rotor-flux angle it could use)")
     if ia is None and not (kind == "pmsm" and _col(rec, "iq") is not None):
         raise RigError(f"{where}: missing signal: phase current ia (topic /rig/plant/phase_currents "
                        f"or CSV column ia); the diagnosis needs the measured current")
@@ -280,13 +402,10 @@ def prepare(rec, model: NominalModel) -> DriveSignals:
         for k in range(n - 1):
             T_L[k + 1] = cmd[k] + (T_L[k] - cmd[k]) * a
         sig.T_L = T_L
-    else:
-        sig.T_L = np.zeros(n)
-        notes.append("no load-torque command recorded: zero load assumed")
     for col, attr in (("temp_stator", "temp_stator"), ("temp_rotor", "temp_rotor")):
         c = _col(rec, col)
         if c is not None:
-            setattr(sig, attr, _on_grid(col, c, t, notes))
+            setattr(sig, attr, _on_grid(col, c, t, notes, slow=True))
     if kind == "dc":
         sig.i_a = _on_grid("ia", ia, t, notes)
         ref = _col(rec, "va_ref")
@@ -301,6 +420,8 @@ def prepare(rec, model: NominalModel) -> DriveSignals:
             va = _on_grid("va", app, t, notes)
             sig.v = np.concatenate([va[1:], va[-1:]])   # stamped at the end of its period
             sig.v_source = "applied"
+    elif kind == "induction":
+        _prepare_im(rec, spec, sig, t, n, notes, where, ia)
     else:
         p = spec.parameters.p
         the = p * theta
@@ -339,6 +460,13 @@ def prepare(rec, model: NominalModel) -> DriveSignals:
             al, be = clarke(va[:, 0], va[:, 1], va[:, 2])
             sig.v_d, sig.v_q = park(the_mid, al, be)
             sig.v_source = "applied"
+    if tl is None:
+        # checked last, so that a missing current or motion is named first
+        raise RigError(f"{where}: missing signal: load-torque command torque_load_cmd (topic "
+                       f"/rig/load/torque_command or CSV column torque_load_cmd); the mechanical equation "
+                       f"J domega_m/dt = T_e - B omega_m - T_L needs the load torque, and a load left out "
+                       f"would be named as missing physics (friction, inertia, torque constant); for an "
+                       f"unloaded shaft record a column of zeros")
     if not sig.has_voltage:
         notes.append("no voltages recorded (current-controlled drive): mechanical path only")
     return sig

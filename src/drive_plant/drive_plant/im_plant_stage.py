@@ -10,12 +10,26 @@ temperatures. No transport here. This is the counterpart of
 
 from __future__ import annotations
 
-from drive_core.im_params import ThermalParams
+from drive_core.im_params import DeepBarRotorParams, ThermalParams
 from drive_core.machines import load_machine_with_overrides
 from drive_core.stage import ParamSpec, json_mapping
 
 from .im_plant import IMDrivePlant
 from .plant_stage import DrivePlantStage, plant_params, three_phase_outputs
+
+
+def deep_bar_params(text: str) -> DeepBarRotorParams | None:
+    """The stage's ``deep_bar_params`` (JSON mapping of
+    :class:`~drive_core.im_params.DeepBarRotorParams` overrides, seed 000 §III.B: the bar
+    shares of the DC ``Rr`` and ``Llr``) validated; "" is None, the plant's default shares.
+
+    Raises
+    ------
+    ParameterError
+        Unknown key, or a share not in ``(0, 1]``.
+    """
+    m = json_mapping(text, "plant.deep_bar_params")
+    return DeepBarRotorParams.from_mapping(m, "plant.deep_bar_params") if m else None
 
 
 class IMPlantStage(DrivePlantStage):
@@ -28,6 +42,8 @@ class IMPlantStage(DrivePlantStage):
         ParamSpec("ambient", 20.0, "ambient and initial temperature [degC]"),
         ParamSpec("thermal_period", 0.1, "thermal network step [s] (losses averaged over it)"),
         ParamSpec("thermal_params", "", "JSON mapping of ThermalParams overrides for the plant's network"),
+        ParamSpec("deep_bar_params", "", "JSON mapping of DeepBarRotorParams overrides (share_R, share_L: "
+                                         "the bar shares of Rr and Llr) for the deep-bar rotor"),
     )
     OUTPUTS = ("clock", "phase_currents", "phase_voltages", "shaft",
                "temperature_stator", "temperature_rotor")
@@ -42,7 +58,8 @@ class IMPlantStage(DrivePlantStage):
                                   ambient=c["ambient"], thermal_period=c["thermal_period"],
                                   thermal_params=ThermalParams.from_mapping(
                                       json_mapping(c["thermal_params"], "plant.thermal_params"),
-                                      "plant.thermal_params"))
+                                      "plant.thermal_params"),
+                                  rotor_params=deep_bar_params(c["deep_bar_params"]))
 
     def _outputs(self) -> dict:
         m = self.plant.measure()

@@ -213,13 +213,25 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return args.fn(args)
+        rc = args.fn(args)
+        sys.stdout.flush()          # a closed pipe shows here, not in the interpreter's exit
+        return rc
     except RigError as exc:
         print(f"rig: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("rig: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # the reader of stdout went away (rig inspect BAG | head): exit quietly, as a process
+        # ended by SIGPIPE would (128 + 13); stdout goes to devnull so that the interpreter's
+        # final flush does not raise again
+        import os
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except (OSError, ValueError, AttributeError):
+            pass
+        return 141
 
 
 if __name__ == "__main__":
