@@ -539,12 +539,14 @@ _DECODERS: dict[str, Callable[[bytes], tuple[int | None, dict]]] = {}
 
 
 def _layout_decoder(msg_type: str, raw: bytes):
-    """``(check, decode)`` for messages with the constant runs of ``raw``, or None.
+    """``decode(m) -> (t_ns, values) or None`` for messages with the constant runs of ``raw``,
+    or None.
 
-    ``check(m)`` is true when ``m`` has the same size and constant byte runs (encapsulation,
-    string lengths and contents, array counts) as ``raw``, so the same offsets hold;
-    ``decode(m)`` unpacks the stamp and the values with one precompiled ``struct``. The
-    decoder is kept only if it decodes ``raw`` exactly as rosbags does.
+    ``decode(m)`` returns None unless ``m`` has the same size and constant byte runs
+    (encapsulation, string lengths and contents, array counts) as ``raw``, so the same
+    offsets hold; then it unpacks the stamp and the values with one precompiled ``struct``
+    (the check and the unpacking are one generated function: this runs once per received
+    sample). The decoder is kept only if it decodes ``raw`` exactly as rosbags does.
     """
     layout = _walk(msg_type, raw)
     if layout is None:
@@ -560,38 +562,34 @@ def _layout_decoder(msg_type: str, raw: bytes):
         if key is not None:
             names.append(key)
         pos = off + 8
-    unpack = struct.Struct("".join(fmt)).unpack_from
-    names_t = tuple(names)
-    absent = {key: None for key in layout.absent}
-
-    def check(m: bytes) -> bool:
-        if len(m) != size:
-            return False
-        for off, ref in consts:
-            if m[off:off + len(ref)] != ref:
-                return False
-        return True
-
-    def decode(m: bytes) -> tuple[int, dict]:
-        sec, nsec, *vals = unpack(m)
-        values = dict(zip(names_t, vals))
-        if absent:
-            values.update(absent)
-        return sec * _NS + nsec, values
+    env = {"unpack": struct.Struct("".join(fmt)).unpack_from}
+    test = [f"len(m) != {size}"]
+    for i, (off, ref) in enumerate(consts):
+        env[f"C{i}"] = ref
+        test.append(f"m[{off}:{off + len(ref)}] != C{i}")
+    vals = [f"v{i}" for i in range(len(names))]
+    items = [f"{key!r}: {v}" for key, v in zip(names, vals)] + [f"{key!r}: None" for key in layout.absent]
+    src = ("def decode(m):\n"
+           f"    if {' or '.join(test)}:\n"
+           "        return None\n"
+           f"    sec, nsec{''.join(', ' + v for v in vals)} = unpack(m)\n"
+           f"    return sec * {_NS} + nsec, {{{', '.join(items)}}}\n")
+    exec(src, env)  # noqa: S102 - generated from the layout above, no outside input
+    decode = env["decode"]
 
     try:
         ok = decode(raw) == _PARSERS[msg_type](typestore().deserialize_cdr(raw, msg_type))
     except Exception:
         ok = False
     # NaN != NaN: compare again through the bytes when the values carry NaN
-    if not ok:
+    if not ok and decode(raw) is not None:
         t_fast, v_fast = decode(raw)
         t_ref, v_ref = _PARSERS[msg_type](typestore().deserialize_cdr(raw, msg_type))
         ok = t_fast == t_ref and v_fast.keys() == v_ref.keys() and all(
             (a is None and b is None) or (a is not None and b is not None
                                           and struct.pack("<d", a) == struct.pack("<d", b))
             for a, b in ((v_fast[k], v_ref[k]) for k in v_ref))
-    return (check, decode) if ok else None
+    return decode if ok else None
 
 
 def decoder(msg_type: str) -> Callable[[bytes], tuple[int | None, dict]]:
@@ -617,17 +615,18 @@ def decoder(msg_type: str) -> Callable[[bytes], tuple[int | None, dict]]:
         fn = functools.partial(deserialize, msg_type)
         _DECODERS[msg_type] = fn
         return fn
-    known: list = []          # (check, decode), most recent first
+    known: list = []          # layout decoders, most recent first
 
     def decode_fast(raw: bytes) -> tuple[int | None, dict]:
-        for check, decode in known:
-            if check(raw):
-                return decode(raw)
-        pair = _layout_decoder(msg_type, raw) if len(known) < 16 else None
-        if pair is None:
+        for decode in known:
+            out = decode(raw)
+            if out is not None:
+                return out
+        decode = _layout_decoder(msg_type, raw) if len(known) < 16 else None
+        if decode is None:
             return deserialize(msg_type, raw)
-        known.insert(0, pair)
-        return pair[1](raw)
+        known.insert(0, decode)
+        return decode(raw)
 
     _DECODERS[msg_type] = decode_fast
     return decode_fast

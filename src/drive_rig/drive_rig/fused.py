@@ -468,10 +468,7 @@ def run_fused(run, plan: FusedPlan, n_steps: int, sink, progress) -> int:
     C = ctrl.fused_params()
     S = scen.fused_params()
     px, cx = plant.fused_state(), ctrl.fused_state()
-    if sup is not None:
-        SP, sx = sup.fused_params(), sup.fused_state()
-    else:
-        SP, sx = np.zeros(10), np.zeros(8)
+    SP, sx = supervisor_arrays(sup)
     if obs is not None:
         PO, ox = obs.fused_params(), obs.fused_state()
     else:
@@ -484,12 +481,9 @@ def run_fused(run, plan: FusedPlan, n_steps: int, sink, progress) -> int:
     carry = np.array([ref0, tl0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     adc = P["adc"]
     order = [s for s in run.reactive]
-    chunk = min(CHUNK, n_steps + 1)
-    out = np.zeros((N_OUT, chunk))
-    k = 0
-    why = DONE
-    while k <= n_steps:
-        k1 = min(k + chunk, n_steps + 1)
+    out = np.zeros((N_OUT, min(CHUNK, n_steps + 1)))
+
+    def block(k, k1):
         m = min(k1, n_steps) - k             # plant periods in this chunk
         rng_state = (adc.rng.bit_generator.state, adc._block, adc._pos)
         noise = adc.normals(max(m, 0))
@@ -502,11 +496,9 @@ def run_fused(run, plan: FusedPlan, n_steps: int, sink, progress) -> int:
             adc.rng.bit_generator.state, adc._block, adc._pos = rng_state
             adc.normals(min(k_done, n_steps) - k)
         _emit(run, order, plan, out, k, k_done, n_steps, dt_ns, sink)
-        k = k_done
-        if why != DONE:
-            break
-        if progress is not None:
-            progress(min(k, n_steps), n_steps)
+        return k_done, why
+
+    k, why = run_blocks(n_steps, block, progress)
     # the stages get their state back (end of run or hand-over)
     plant.fused_restore(px, min(k, n_steps))
     ctrl.fused_restore(cx)
@@ -514,16 +506,54 @@ def run_fused(run, plan: FusedPlan, n_steps: int, sink, progress) -> int:
         sup.fused_restore(sx, k)
     if obs is not None:
         obs.fused_restore(ox)
-    run.fused_note = None if why == DONE else (
-        f"handed over to the per-stage loop at t = {k * dt_ns * 1e-9:.6f} s: {HAND_REASONS[why]}")
-    if why != DONE:
-        _hand_over_store(run, plant, ctrl, sup, scen, carry, k, dt_ns)
-    return k if why != DONE else n_steps + 1
+    command = {"x": float(carry[C_VCMD]), "y": 0.0, "z": 0.0} if carry[C_HAS_VCMD] else None
+    return finish(run, plant, k, n_steps, why, HAND_REASONS, carry, command,
+                  limits_of(carry, C_LX, C_HAS_LIM) if sup is not None else None)
 
 
-def _hand_over_store(run, plant, ctrl, sup, scen, carry, k, dt_ns) -> None:
-    """The per-stage loop's store for period ``k``: the plant's and scenario's outputs at
-    ``t_k``, the voltage command and limits of ``t_{k-1}``."""
+# ------------------------------------------------- scaffolding shared with drive_rig.fused_im
+def supervisor_arrays(sup) -> tuple:
+    """``(parameters, state)`` of the supervisor for a compiled loop; zeros without one."""
+    if sup is None:
+        return np.zeros(10), np.zeros(8)
+    return sup.fused_params(), sup.fused_state()
+
+
+def run_blocks(n_steps: int, block, progress) -> tuple[int, int]:
+    """Periods 0 .. ``n_steps`` in blocks of at most :data:`CHUNK`: ``block(k0, k1)`` runs
+    periods ``k0 .. k1 - 1`` compiled and returns ``(k_done, why)``; stops at the first
+    hand-over (``why != DONE``). Returns the period reached and why the loop stopped."""
+    chunk = min(CHUNK, n_steps + 1)
+    k, why = 0, DONE
+    while k <= n_steps:
+        k, why = block(k, min(k + chunk, n_steps + 1))
+        if why != DONE:
+            break
+        if progress is not None:
+            progress(min(k, n_steps), n_steps)
+    return k, why
+
+
+def limits_of(carry, c_lx: int, c_has: int) -> dict | None:
+    """The protection limits of ``t_{k-1}`` in the compiled loop's ``carry`` (rows
+    ``c_lx .. c_lx + 2``, present when row ``c_has`` is set), or None."""
+    if not carry[c_has]:
+        return None
+    return {"x": float(carry[c_lx]), "y": float(carry[c_lx + 1]), "z": float(carry[c_lx + 2])}
+
+
+def finish(run, plant, k: int, n_steps: int, why: int, reasons: dict, carry, command, limits) -> int:
+    """End of a compiled run: note the hand-over (if any) on ``run`` and fill the per-stage
+    loop's store for period ``k``: the plant's and scenario's outputs at ``t_k`` (``carry``
+    rows ``C_REF``, ``C_TL``: the first two in every compiled loop), the voltage
+    ``command`` and the ``limits`` of ``t_{k-1}`` (dicts, None: none). Returns the period
+    the per-stage loop continues from."""
+    dt_ns = run.dt_ns
+    if why == DONE:
+        run.fused_note = None
+        return n_steps + 1
+    run.fused_note = (f"handed over to the per-stage loop at t = {k * dt_ns * 1e-9:.6f} s: "
+                      f"{reasons[why]}")
     run.store.clear()
     t_k = k * dt_ns
     for key, values in plant._outputs().items():
@@ -533,11 +563,26 @@ def _hand_over_store(run, plant, ctrl, sup, scen, carry, k, dt_ns) -> None:
     run.store["load_torque_command"][t_k] = {"torque_z": float(carry[C_TL]), "force_z": 0.0}
     if k >= 1:
         t_p = t_k - dt_ns
-        if carry[C_HAS_VCMD]:
-            run.store["voltage_command"][t_p] = {"x": float(carry[C_VCMD]), "y": 0.0, "z": 0.0}
-        if sup is not None and carry[C_HAS_LIM]:
-            run.store["protection_limits"][t_p] = {"x": float(carry[C_LX]), "y": float(carry[C_LY]),
-                                                   "z": float(carry[C_LZ])}
+        if command is not None:
+            run.store["voltage_command"][t_p] = command
+        if limits is not None:
+            run.store["protection_limits"][t_p] = limits
+    return k
+
+
+def count_periods(counts, roles, keys: dict, plant_role: str, m: int, n_plant: int,
+                  n_status: int | None) -> None:
+    """Advance the run's message ``counts`` by a block of ``m`` periods: every output of the
+    reactive ``roles`` (``keys[role]``) ``m`` times, the supervisor's ``n_status`` status
+    messages (None: no supervisor), the plant's outputs ``n_plant`` times (the last period
+    has none)."""
+    for role in roles:
+        for key in keys[role]:
+            counts[key] += m
+    if n_status is not None:
+        counts["protection_status"] += n_status
+    for key in keys[plant_role]:
+        counts[key] += n_plant
 
 
 def _emit(run, order, plan, out, k0, k1, n_steps, dt_ns, sink) -> None:
@@ -546,17 +591,11 @@ def _emit(run, order, plan, out, k0, k1, n_steps, dt_ns, sink) -> None:
     if k1 <= k0:
         return
     m = k1 - k0
-    counts = run.counts
     roles = [s.FUSED_ROLE for s in order]
     n_plant = min(k1, n_steps) - k0
     sup = plan.by_role.get("supervisor")
-    for role in roles:
-        for key in _KEYS[role]:
-            counts[key] += m
-    if sup is not None:
-        counts["protection_status"] += int(out[O_EMIT, :m].sum())
-    for key in _KEYS["dc_plant"]:
-        counts[key] += n_plant
+    count_periods(run.counts, roles, _KEYS, "dc_plant", m, n_plant,
+                  int(out[O_EMIT, :m].sum()) if sup is not None else None)
     if sink is None:
         return
     cols = out[:, :m].tolist()

@@ -46,6 +46,7 @@ N_OUT = 31
 # flags
 F_SUP, F_PLANT_PROT, F_PLANT_LOAD, F_CTRL_PROT, F_PASSIVE = range(5)
 # carry: the scenario's outputs for t_k, the voltage command and the limits of t_{k-1}
+# (C_REF, C_TL first as in drive_rig.fused, whose finish() reads them)
 C_REF, C_TL, C_VA, C_VB, C_VC, C_HAS_V, C_LX, C_LY, C_LZ, C_HAS_LIM = range(10)
 HAND_DISABLED = 5
 HAND_REASONS = {**fz.HAND_REASONS, fz.HAND_CONTROLLER: "controller input or PI output not finite",
@@ -192,10 +193,7 @@ def run_fused_im(run, plan, n_steps: int, sink, progress) -> int:
     x = plant.fused_state()
     xc, xe = ctrl.fused_state()
     sp = C["sp"]
-    if sup is not None:
-        SP, sx = sup.fused_params(), sup.fused_state()
-    else:
-        SP, sx = np.zeros(10), np.zeros(8)
+    SP, sx = fz.supervisor_arrays(sup)
     fl = np.array([sup is not None, P["use_protection"], P["use_load"], C["use_protection"],
                    S["passive"]], dtype=np.int64)
     ref0 = run.store["speed_reference"][0]["velocity"]
@@ -204,13 +202,10 @@ def run_fused_im(run, plan, n_steps: int, sink, progress) -> int:
     carry[C_REF], carry[C_TL] = ref0, tl0
     core = plant.plant
     order = [s.FUSED_ROLE for s in run.reactive]
-    chunk = min(fz.CHUNK, n_steps + 1)
-    out = np.zeros((N_OUT, chunk))
+    out = np.zeros((N_OUT, min(fz.CHUNK, n_steps + 1)))
     deci = sink if isinstance(sink, DecimatedSink) else None
-    k = 0
-    why = fz.DONE
-    while k <= n_steps:
-        k1 = min(k + chunk, n_steps + 1)
+
+    def block(k, k1):
         m = min(k1, n_steps) - k
         noise_state = core.noise_state()
         noise = core.normals(max(m, 0))
@@ -222,41 +217,17 @@ def run_fused_im(run, plan, n_steps: int, sink, progress) -> int:
             core.set_noise_state(noise_state)
             core.normals(min(k_done, n_steps) - k)
         _emit(run, order, sup, out, k, k_done, n_steps, dt_ns, sink, deci)
-        k = k_done
-        if why != fz.DONE:
-            break
-        if progress is not None:
-            progress(min(k, n_steps), n_steps)
+        return k_done, why
+
+    k, why = fz.run_blocks(n_steps, block, progress)
     plant.fused_restore(x)
     ctrl.fused_restore(xc, xe)
     if sup is not None:
         sup.fused_restore(sx, k)
-    run.fused_note = None if why == fz.DONE else (
-        f"handed over to the per-stage loop at t = {k * dt_ns * 1e-9:.6f} s: {HAND_REASONS[why]}")
-    if why != fz.DONE:
-        _hand_over_store(run, plant, sup, carry, k, dt_ns)
-        return k
-    return n_steps + 1
-
-
-def _hand_over_store(run, plant, sup, carry, k, dt_ns) -> None:
-    """The per-stage loop's store for period ``k``: the plant's and scenario's outputs at
-    ``t_k``, the voltage command and limits of ``t_{k-1}``."""
-    run.store.clear()
-    t_k = k * dt_ns
-    for key, values in plant._outputs().items():
-        run.store[key][t_k] = values
-    run.store["speed_reference"][t_k] = {"position": None, "velocity": float(carry[C_REF]),
-                                         "effort": None}
-    run.store["load_torque_command"][t_k] = {"torque_z": float(carry[C_TL]), "force_z": 0.0}
-    if k >= 1:
-        t_p = t_k - dt_ns
-        if carry[C_HAS_V]:
-            run.store["voltage_command"][t_p] = {"x": float(carry[C_VA]), "y": float(carry[C_VB]),
-                                                 "z": float(carry[C_VC])}
-        if sup is not None and carry[C_HAS_LIM]:
-            run.store["protection_limits"][t_p] = {"x": float(carry[C_LX]), "y": float(carry[C_LY]),
-                                                   "z": float(carry[C_LZ])}
+    command = ({"x": float(carry[C_VA]), "y": float(carry[C_VB]), "z": float(carry[C_VC])}
+               if carry[C_HAS_V] else None)
+    return fz.finish(run, plant, k, n_steps, why, HAND_REASONS, carry, command,
+                     fz.limits_of(carry, C_LX, C_HAS_LIM) if sup is not None else None)
 
 
 def _emit(run, order, sup, out, k0, k1, n_steps, dt_ns, sink, deci) -> None:
@@ -271,14 +242,8 @@ def _emit(run, order, sup, out, k0, k1, n_steps, dt_ns, sink, deci) -> None:
     ks = np.arange(k0, k1)
     emit = out[O_EMIT, :m] != 0.0 if sup is not None else np.zeros(m, dtype=bool)
     n_status = int(emit.sum())
-    counts = run.counts
-    for role in order:
-        for key in _KEYS[role]:
-            counts[key] += m
-    if sup is not None:
-        counts["protection_status"] += n_status
-    for key in _KEYS["im_plant"]:
-        counts[key] += n_plant
+    fz.count_periods(run.counts, order, _KEYS, "im_plant", m, n_plant,
+                     n_status if sup is not None else None)
     if sink is None:
         return
     if deci is not None:

@@ -72,10 +72,18 @@ def run_nodes(makers, args=None, executor: str = "events") -> int:
         # the hot loop: one event per spin_once, so keep the checks around it cheap (the
         # context is shut down only by this function, so rclpy.ok() need not be asked)
         masters = [n for n in nodes if getattr(n, "master", False)]
-        while not stop["flag"]:
-            ex.spin_once(timeout_sec=0.05)
-            if _finished(nodes, masters):
-                break
+        if len(masters) == 1:
+            # the usual case (the plant, alone or in a container): _finished is its `done`
+            master = masters[0]
+            while not stop["flag"]:
+                ex.spin_once(timeout_sec=0.05)
+                if master.done:
+                    break
+        else:
+            while not stop["flag"]:
+                ex.spin_once(timeout_sec=0.05)
+                if _finished(nodes, masters):
+                    break
         if prof is not None:
             prof.disable()
             prof.dump_stats(os.path.join(profile_dir, f"{'+'.join(n.get_name() for n in nodes)}.prof"))

@@ -15,6 +15,14 @@ Two ways a stage is clocked:
 
 Each wait has a wall-clock timeout (``input_timeout``): a missing input is then declared
 lost, the stage sees ``None`` (its safe default) and the node reports ERROR.
+
+The shell runs once per delivered sample (about 13 per control period in the 5-node graph),
+so its hot path is kept lean: per-input ``(key, lag, inbox)`` slots built once, the master's
+end stamp computed once, publishers called without rclpy's per-call type checks, and an
+arrival that cannot complete the period being waited for (a sample for a later period while
+the current one is known incomplete) only filed, without re-evaluating the period. The
+protocol is unchanged; :meth:`drive_core.stage.Stage.missing` must depend only on ``k``
+and the inputs available for it (as the plant's does).
 """
 
 from __future__ import annotations
@@ -38,6 +46,7 @@ from .qos import qos_for
 from .shell_params import MASTER_PARAMS, SHELL_PARAMS
 
 OK, WARN, ERROR = 0, 1, 2
+_RUNNING = (OK, "running")
 
 _ROS_TYPES = {bool: "bool", int: "integer", float: "double", str: "string"}
 
@@ -70,6 +79,9 @@ class StageNode(Node):
         for key in self.stage.OUTPUTS:
             t = topic(key)
             self.pubs[key] = self.create_publisher(ros_type(t.msg_type), t.name(self.ns), qos_for(key))
+        # per output: (publish the CDR bytes, encoder); rclpy's Publisher.publish only adds a
+        # type dispatch and a use guard around the same call (one thread spins these nodes)
+        self._out = {key: (pub.handle.publish_raw, self.encoders[key]) for key, pub in self.pubs.items()}
         self.expected = self._parse_expected(self.shell["expected_subscribers"])
         self.diag_pub = self.create_publisher(ros_type(topic("diagnostics").msg_type),
                                               topic_name("diagnostics"), qos_for("diagnostics"))
@@ -89,6 +101,17 @@ class StageNode(Node):
         self.primary_stamps: list[int] = []     # reactive: stamps of the primary input, in order
         self.kill_at_ns = (int(round(self.shell["kill_at"] * 1e9)) if self.shell["kill_at"] >= 0
                            else None)
+        # the hot path's constants (the configuration does not change after start-up)
+        self._slots = tuple((i.key, i.lag, self.inbox[i.key]) for i in self.inputs)
+        self._lag = {i.key: i.lag for i in self.inputs}
+        self._boxes = tuple(self.inbox.values())
+        self._no_inputs = dict.fromkeys(i.key for i in self.inputs)   # the step's keys, in order
+        self._dt_ns = self.stage.dt_ns
+        # the master's end: the same number of periods as a composed run, round(duration / dt)
+        duration = self.shell["duration"] if master else 0.0
+        self._end_ns = (int(round(duration * 1e9 / self._dt_ns)) * self._dt_ns if duration > 0
+                        else None)
+        self._hook = self.on_input if type(self).on_input is not StageNode.on_input else None
         self.k = 0
         self.ready = False
         self.wait_started = None
@@ -101,7 +124,8 @@ class StageNode(Node):
                 raise ParameterError(f"{self.get_name()}.real_time_factor: must be > 0, got "
                                      f"{self.shell['real_time_factor']!r}")
         self.create_timer(0.02, self._on_tick)
-        if master and self.shell["pace"] == "realtime":
+        self._realtime = master and self.shell["pace"] == "realtime"
+        if self._realtime:
             # one period per tick, inputs handled between periods (a paced bench applies each
             # period's latest command); if the graph cannot keep up, time stretches
             period = max(self.stage.dt / self.shell["real_time_factor"], 5e-4)
@@ -128,33 +152,52 @@ class StageNode(Node):
 
     # -- transport ------------------------------------------------------------------
     def _on_input(self, key: str, t_ns: int, values: dict) -> None:
-        if key in self.lost:
+        back = key in self.lost
+        if back:
             self.lost.discard(key)
             self.get_logger().warn(f"input {key} is back at t = {t_ns * 1e-9:.6f} s")
         self.inbox[key][t_ns] = values
         self.latest[key] = values
         if key == self.primary:
             self.primary_stamps.append(t_ns)
-        self.on_input(key, t_ns, values)
+        if self._hook is not None:
+            self._hook(key, t_ns, values)
+        if self.wait_started is not None and not back:
+            # period k is known incomplete and nothing but this sample changed: unless it is
+            # the one period k takes from this input, period k stays incomplete
+            j = self.k - self._lag[key]
+            if j < 0:
+                return
+            if self.master:
+                if t_ns != j * self._dt_ns:
+                    return
+            elif j >= len(self.primary_stamps) or t_ns != self.primary_stamps[j]:
+                return
         self._advance()
 
     def on_input(self, key: str, t_ns: int, values: dict) -> None:
         """Hook for subclasses (the supervisor checks commands here); default nothing."""
 
     def publish(self, key: str, t_ns: int, values: dict) -> None:
-        self.pubs[key].publish(self.encoders[key](t_ns, values))
+        publish, encode = self._out[key]
+        publish(encode(t_ns, values))
         self.published[key] += 1
 
     def _publish_outputs(self, t_out: int, outputs: dict) -> None:
+        out, published = self._out, self.published
         for key, values in outputs.items():
-            self.publish(key, t_out, values)
+            publish, encode = out[key]
+            publish(encode(t_out, values))
+            published[key] += 1
 
     def _check_ready(self) -> bool:
         for key, pub in self.pubs.items():
             if pub.get_subscription_count() < self.expected[key]:
                 return False
         for spec, sub in self.subs:
-            if not spec.optional and sub.get_publisher_count() < 1:
+            # an input that has delivered samples had its publisher, even if it is gone by
+            # now (a replay player that published its bag and exited before this tick)
+            if not spec.optional and sub.get_publisher_count() < 1 and spec.key not in self.latest:
                 return False
         return True
 
@@ -167,32 +210,55 @@ class StageNode(Node):
         return None
 
     def _available(self, k: int) -> dict:
+        """The inputs of period ``k`` that are there (a lost one as ``None``)."""
         avail = {}
-        for spec in self.inputs:
-            t = self._period_stamp(k - spec.lag) if k - spec.lag >= 0 else None
-            if t is not None and t in self.inbox[spec.key]:
-                avail[spec.key] = self.inbox[spec.key][t]
-            elif spec.key in self.lost:
-                avail[spec.key] = None
+        lost = self.lost
+        if self.master:
+            dt_ns = self._dt_ns
+            for key, lag, box in self._slots:
+                j = k - lag
+                if j >= 0 and j * dt_ns in box:
+                    avail[key] = box[j * dt_ns]
+                elif key in lost:
+                    avail[key] = None
+        else:
+            stamps = self.primary_stamps
+            n = len(stamps)
+            for key, lag, box in self._slots:
+                j = k - lag
+                if 0 <= j < n and stamps[j] in box:
+                    avail[key] = box[stamps[j]]
+                elif key in lost:
+                    avail[key] = None
         return avail
 
     def _advance(self) -> None:
         if not self.ready or self.finished:
             return
-        if self.master and self.shell["pace"] == "realtime":
+        if self._realtime:
             self._realtime_tick()   # an input may complete a period that is already due
             return
+        master, end, stamps, lost = self.master, self._end_ns, self.primary_stamps, self.lost
         while True:
-            t_k = self._period_stamp(self.k)
-            if t_k is None or self._master_done(t_k):
+            k = self.k
+            if master:
+                t_k = k * self._dt_ns
+                if end is not None and t_k >= end:
+                    self._master_done(t_k)
+                    return
+            elif k < len(stamps):
+                t_k = stamps[k]
+            else:
                 return
-            avail = self._available(self.k)
-            missing = [m for m in self.stage.missing(self.k, avail) if m not in self.lost]
+            avail = self._available(k)
+            missing = self.stage.missing(k, avail)
+            if missing and lost:
+                missing = [m for m in missing if m not in lost]
             if missing:
                 if self.wait_started is None:
                     self.wait_started = (time.monotonic(), tuple(missing))
                 return
-            self._do_step(t_k, {s.key: avail.get(s.key) for s in self.inputs})
+            self._do_step(t_k, {**self._no_inputs, **avail})
 
     def step_stage(self, t_k: int, inputs: dict) -> dict:
         """Call the stage for period ``k`` (subclasses add what only the node knows)."""
@@ -203,24 +269,24 @@ class StageNode(Node):
             os.kill(os.getpid(), signal.SIGKILL)   # a crash: no final counts, nothing flushed
         self.wait_started = None
         outputs = self.step_stage(t_k, inputs)
-        t_out = t_k + self.stage.dt_ns if self.stage.leading else t_k
+        t_out = t_k + self._dt_ns if self.stage.leading else t_k
         self._publish_outputs(t_out, outputs)
         self.t_ns = t_out
         # forget inputs older than the largest lag can need
-        keep_from = self._period_stamp(max(0, self.k - 1))
-        for box in self.inbox.values():
-            for stamp in [s for s in box if keep_from is not None and s < keep_from]:
-                del box[stamp]
+        keep_from = self._period_stamp(self.k - 1 if self.k > 0 else 0)
+        if keep_from is not None:
+            for box in self._boxes:
+                if box:
+                    for stamp in [s for s in box if s < keep_from]:
+                        del box[stamp]
         self.k += 1
-        if self.health[0] == OK:
-            self.health = (OK, "running")
+        if self.health is not _RUNNING and self.health[0] == OK:
+            self.health = _RUNNING
 
     def _master_done(self, t_k: int) -> bool:
         if not self.master:
             return False
-        duration = self.shell["duration"]
-        # the same number of periods as a composed run: round(duration / dt)
-        if duration > 0 and t_k >= int(round(duration * 1e9 / self.stage.dt_ns)) * self.stage.dt_ns:
+        if self._end_ns is not None and t_k >= self._end_ns:
             self.finished = True
             self.health = (self.health[0], f"finished at t = {t_k * 1e-9:.6f} s" if self.health[0] == OK
                            else self.health[1])
@@ -239,7 +305,7 @@ class StageNode(Node):
             if not self._check_ready():
                 return
             self.ready = True
-            self.health = (OK, "running")
+            self.health = _RUNNING
             if self.master or self.stage.leading:
                 initial = self.stage.initial_outputs()
                 if initial:
