@@ -171,3 +171,52 @@ def test_with_the_fitted_winding_network_in_the_nominal_model_nothing_is_missing
     ctx2 = build(ctx.sig, NominalModel(machine_from_mapping(upd, "updated")))
     assert "R_w" in ctx2.a and ctx2.a["R_w"][-1] > 6.71 * 1.1
     assert _named(ctx2) == {}
+
+
+def test_a_large_rise_is_sized_on_the_plant_networks_own_shape_and_nothing_else_is_named():
+    """An 85 K rise: the loss grows with the resistance, R (1 + alpha_cu theta) i^2 (+33 %
+    at the end), so the rise bends upwards; the second pass of the thermal fit takes the
+    plant network's own response at the first pass's size as its shape (ThermalResistance.
+    reshaped): the winding alone is named, its rise within 2 %, and the refit's shape is the
+    plant's response of the written-back network."""
+    import numpy as np
+
+    from drive_diagnosis import effects as fx
+    from drive_diagnosis.fit import Selector
+    from drive_plant.plant_kernels import motor_parameters, winding_response
+
+    from test_diagnosis import DT, _named, _synthetic, _trajectory
+
+    P = load_machine("festo_emms_as_70").parameters
+    t, _, _, i = _trajectory("dc")
+    tau = 3.0 * t[-1]                      # a time constant of the candidates' grid
+    i = np.ascontiguousarray(i, dtype=float)
+
+    def rise(k):
+        Q = P.replace(C_w=k * tau, G_wa=k, alpha_cu=P.alpha_w)
+        return winding_response(i, DT, motor_parameters(Q))
+    lo, hi = 1e-3, 1e2                     # the conductance that heats the winding by 85 K
+    for _ in range(80):
+        k = math.sqrt(lo * hi)
+        lo, hi = (k, hi) if rise(k)[-1] > 85.0 else (lo, k)
+    theta = rise(k)
+    assert theta[-1] == pytest.approx(85.0, rel=1e-6)
+    linear = fx.thermal_shape(_synthetic("dc", noise=False), tau)
+    assert np.max(np.abs(theta / theta[-1] - linear)) > 0.03      # the shapes differ visibly
+    ctx = _synthetic("dc", fx.ThermalResistance(tau, theta / theta[-1]), [P.R * P.alpha_w * 85.0])
+    named = _named(ctx)
+    assert set(named) == {"thermal_resistance"}
+    eff, th, params = named["thermal_resistance"]
+    assert eff.shape is not None and eff.tau == tau
+    assert params["temperature_rise_K"] == pytest.approx(85.0, rel=0.02)
+    w = eff.winding(th, ctx)
+    again = winding_response(i, DT, motor_parameters(P.replace(**w, alpha_cu=P.alpha_w)))
+    assert again[-1] == pytest.approx(params["temperature_rise_K"], rel=1e-3)
+    assert eff.shape == pytest.approx(again / again[-1], abs=1e-3)
+    # the second pass explains the drift better than the first pass's linear shape did
+    sel = Selector(ctx)
+    first = fx.ThermalResistance(tau)
+    from drive_diagnosis.fit import design
+    f1 = sel.fit(sel.base + [design(first, ctx)])
+    d2, f2 = sel._reshaped(sel.base, design(first, ctx), f1)
+    assert d2.effect.shape is not None and f2.score_held < f1.score_held

@@ -238,3 +238,26 @@ def test_nominal_model_takes_the_plant_stage_extras_from_the_description():
     assert nominal_model(rec({"cogging": True})).extras.cogging == grcar_pmac_extras().cogging
     with pytest.raises(RigError, match=r"plant\.extras\.saturation\.i_sat_q: must be >= 0"):
         nominal_model(rec({"extras": '{"saturation": {"i_sat_q": -3}}'}))
+
+
+@pytest.mark.parametrize("target", [20.0, 50.0, 80.0])
+def test_pmsm_bench_truth_heats_the_stator_by_the_drawn_rise(target):
+    """The benchmark's PMSM truth stator capacity (bench.pmsm_stator_capacity): the stator
+    node of PMSMThermalParams, ``C_s dT_s/dt = P_cu R(T_s)/R_ref - G_sa (T_s - T_amb)`` at
+    the excitation's mean copper loss, ends the run at the drawn rise (the loss growing with
+    the resistance; the old 6 W rule gave 1.7-1.9 x)."""
+    from scipy.integrate import solve_ivp
+
+    from drive_core.pmsm_params import PMSMThermalParams
+    from drive_diagnosis import bench
+
+    case = {"extras": {"thermal_target_K": target}}
+    th = bench.truth_extras(case)["thermal"]
+    a = PMSMThermalParams().alpha_cu
+    Ps = bench.PMSM_COPPER_LOSS
+
+    def f(t, x):
+        return [(Ps * (1.0 + a * x[0]) - th["G_sa"] * x[0]) / th["C_s"]]
+    end = solve_ivp(f, (0.0, bench.DURATION), [0.0], rtol=1e-10, atol=1e-10).y[0, -1]
+    assert th["G_sr"] == 0.0 and end == pytest.approx(target, rel=0.01)
+    assert th["C_s"] > Ps * bench.DURATION / target          # the loss growth is counted

@@ -243,15 +243,36 @@ def draw_case(rng, idx: int, machines=("dc", "pmsm"), sizes: str = "normal") -> 
             "voltages": voltages, "seed": int(rng.integers(0, 2 ** 31 - 1))}
 
 
+#: the PMSM benchmark excitation's mean stator copper loss at the cold resistance,
+#: 1.5 R |i|^2 [W] (measured: fitted to the end rises of seven thermal cases of earlier
+#: runs, each within 0.8 %; the stator's iron-loss share came out negligible)
+PMSM_COPPER_LOSS = 9.6
+#: the truth stator node's conductance to ambient [W/K] (the rotor's is off)
+PMSM_G_SA = 0.01
+
+
+def pmsm_stator_capacity(dT: float, duration: float = DURATION) -> float:
+    """The PMSM truth stator heat capacity ``C_s`` [J/K] that the benchmark excitation heats
+    by ``dT`` [K] over ``duration`` [s].
+
+    The stator node (drive_core.pmsm_params.PMSMThermalParams, ``G_sr = 0``) with the copper
+    loss growing with the resistance ``R_ref (1 + alpha_cu theta)`` at the mean loss
+    :data:`PMSM_COPPER_LOSS` ``P``: ``C_s dtheta/dt = P + b theta``, ``b = alpha_cu P - G_sa``,
+    ``theta(D) = P/b (exp(b D/C_s) - 1)``, so ``C_s = b D / ln(1 + b dT / P)``."""
+    from drive_core.pmsm_params import PMSMThermalParams
+    b = PMSMThermalParams().alpha_cu * PMSM_COPPER_LOSS - PMSM_G_SA
+    return b * duration / math.log1p(b * dT / PMSM_COPPER_LOSS)
+
+
 def truth_extras(case: dict, duration: float = DURATION) -> dict:
     """The PMSM truth plant's ``extras`` sections (the plant stage's public parameter,
     overlaid on the scenario's switched-off harmonics and cogging): the hidden cogging, flux
-    harmonics, saturation, and for a winding temperature rise a small stator heat capacity."""
+    harmonics, saturation, and for a winding temperature rise a small stator heat capacity
+    (:func:`pmsm_stator_capacity`; the exact rise is read from the plant at the end)."""
     ex = {k: dict(case["extras"][k]) for k in ("cogging", "flux_emf", "saturation") if k in case["extras"]}
     if "thermal_target_K" in case["extras"]:
-        # the winding heats by the target over the run at the benchmark's mean copper loss
-        # (about 6 W: 1.5 R |i|^2 at ~3.5 A rms)
-        ex["thermal"] = {"C_s": 6.0 * duration / case["extras"]["thermal_target_K"], "G_sa": 0.01, "G_sr": 0.0}
+        ex["thermal"] = {"C_s": pmsm_stator_capacity(case["extras"]["thermal_target_K"], duration),
+                         "G_sa": PMSM_G_SA, "G_sr": 0.0}
     return ex
 
 

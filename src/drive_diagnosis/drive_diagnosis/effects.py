@@ -22,7 +22,9 @@ flux_harmonics         Ed: omega_e sin(6,12 theta_e); Eq: omega_e cos(..);   Psi
                        M: -3/2 p (sin(..) i_d, cos(..) i_q)                  Psi_q6, Psi_q12
 dead_time              E: sign(i) (DC);  Ed/Eq: -dv_dq(sign(i_abc)) (PMSM)   dV
 thermal_resistance     E: i theta_T(t) (theta_T: copper loss through a       dR_end
-                       first-order thermal network, tau on a grid)
+                       first-order thermal network, tau on a grid; DC
+                       second pass: the plant's network, loss growing
+                       with R, at the fitted size, tau refined)
 saturation             E: -3 L i^2 di/dt (Eq: -3 Lq i_q^2 di_q/dt,           k_sat
                        Ed: omega_e Lq i_q^3);  L(i) = L (1 - k i^2)
 =====================  ===================================================  ====================
@@ -620,8 +622,9 @@ def thermal_shape(ctx, tau: float, scale: bool = False):
 class ThermalResistance(Effect):
     name = "thermal_resistance"
 
-    def __init__(self, tau: float):
+    def __init__(self, tau: float, shape: np.ndarray | None = None):
         self.tau = tau
+        self.shape = shape
         self.key = f"thermal_resistance[tau={tau:.3g}s]"
         self.params = ("dR_end",)
         self.signature = "resistive voltage residual growing over the run with the accumulated copper loss"
@@ -630,7 +633,7 @@ class ThermalResistance(Effect):
         return ctx.sig.has_voltage
 
     def regressors(self, ctx):
-        x = _mid(thermal_shape(ctx, self.tau))
+        x = _mid(thermal_shape(ctx, self.tau) if self.shape is None else self.shape)
         a = ctx.a
         if ctx.sig.machine == "dc":
             return {"E": (a["i_m"] * x)[:, None]}
@@ -671,6 +674,44 @@ class ThermalResistance(Effect):
                 break
             k *= end / dT
         return net(k)
+
+    #: the second pass's time constants around a variant's, in decades (the first pass's
+    #: grid is a decade apart); the accumulated-loss variant's from 3 T upwards
+    RESHAPE_DECADES = (-0.5, -0.25, 0.0, 0.25, 0.5)
+
+    def reshaped(self, th, ctx) -> list:
+        """The second pass of the fit (DC): the rise's shape of the plant's own network.
+
+        The first pass's regressor :func:`thermal_shape` heats with the loss at the nominal
+        resistance, ``R i^2``; the winding's loss grows with its resistance,
+        ``C_w dtheta/dt = R (1 + alpha_cu theta) i^2 - G_wa theta`` (seed 000 eq. (2), one
+        node; :func:`drive_plant.plant_kernels.winding_response`), so a large rise bends
+        upwards late in the run and the linear shape leaves a residual another effect
+        (saturation, dead time) takes. For time constants around this variant's
+        (:data:`RESHAPE_DECADES`; the accumulated loss: 3 T x 10^(1/4 .. 1) and infinite) the
+        fitted end rise gives the network (:meth:`winding`); its response to the recorded
+        current, scaled to 1 at the end, is a refit's shape, the caller keeping the best on
+        held-out data (empty: not a DC recording, already reshaped, or no positive rise)."""
+        if ctx.sig.machine != "dc" or self.shape is not None or not self._dT(th, ctx) > 0.0:
+            return []
+        from drive_plant.plant_kernels import motor_parameters, winding_response
+        T = max(ctx.sig.t[-1], 1e-3)
+        if math.isfinite(self.tau):
+            taus = [self.tau * 10.0 ** d for d in self.RESHAPE_DECADES]
+        else:
+            taus = [3.0 * T * 10.0 ** (0.25 * k) for k in (1, 2, 3, 4)] + [float("inf")]
+        i = np.ascontiguousarray(ctx.a["i"], dtype=float)
+        out = []
+        for tau in taus:
+            probe = ThermalResistance(tau)
+            w = probe.winding(th, ctx)
+            if w is None:
+                continue
+            P = ctx.P.replace(**w, alpha_cu=self._alpha(ctx))
+            rise = winding_response(i, ctx.sig.dt, motor_parameters(P))
+            if rise[-1] > 0.0 and np.all(np.isfinite(rise)):
+                out.append(ThermalResistance(tau, rise / rise[-1]))
+        return out
 
     def significant(self, th, sd, ctx):
         dT = self._dT(th, ctx)

@@ -178,6 +178,20 @@ class Selector:
             L += 0.5 * n * self.neff[e] * np.log(max(s, 1e-300))
         return L, sse
 
+    def _reshaped(self, chosen: list, d: Design, f: Fit) -> tuple[Design, Fit]:
+        """Second pass of a candidate whose regressor depends on its own size (an effect with
+        ``reshaped(theta, ctx)``, the DC winding heat): rebuild the regressors from the first
+        fit, refit each with the same other designs, and keep the refit with the best
+        held-out score in place of the first pass."""
+        rs = getattr(d.effect, "reshaped", None)
+        best = None
+        for e2 in (rs(f.theta[-1], self.ctx) if rs is not None else []):
+            d2 = design(e2, self.ctx)
+            f2 = self.fit(chosen + [d2])
+            if best is None or f2.score_held < best[1].score_held:
+                best = (d2, f2)
+        return best or (d, f)
+
     def select(self, cands: list[Effect], log: list | None = None):
         """Greedy forward selection; returns (final Fit on all data, ranked candidate table)."""
         ctx = self.ctx
@@ -193,6 +207,7 @@ class Selector:
                 if d.effect.name in used_names:
                     continue
                 f = self.fit(chosen + [d])
+                d, f = self._reshaped(chosen, d, f)
                 gain = current.score_held - f.score_held
                 th, sd = f.theta[-1], f.sd[-1]
                 tstat = d.effect.tstat(th, sd)
