@@ -73,7 +73,7 @@ def starts(tmp_path_factory):
     return out
 
 
-@pytest.mark.integration
+@pytest.mark.slow    # five composed runs (no ROS processes)
 def test_static_friction_matters_only_with_the_seeds_pi_adaptation(starts):
     pi_full, pi_nosf = starts["pi", "full"], starts["pi", "no_static_friction"]
     # the simulated motor without T_static breaks away before the real one and runs ahead
