@@ -173,7 +173,10 @@ def test_realtime_stamps_are_still_k_dt_and_nothing_is_lost(rt1):
 
 
 def test_doubling_real_time_factor_halves_the_wall_time(rt1, rt2):
-    # wall seconds per simulated second at factor 0.5 against factor 1: expected 2
+    # wall seconds per simulated second at factor 0.5 against factor 1: expected 2; each run
+    # must be within its band first (a run that could not keep up stretched its time, so the
+    # ratio says nothing: _band skips then, with the plant's words)
+    _band(rt1)
     _band(rt2)
     ratio = (rt2.plant_wall / rt2.duration) / (rt1.plant_wall / rt1.duration)
     assert 1.3 <= ratio <= 3.5, (f"wall time per simulated second at real_time_factor 0.5: "
