@@ -141,15 +141,12 @@ def _diff(x: np.ndarray, dt: float) -> np.ndarray:
     return np.concatenate([d, d[-1:]])
 
 
-def build(sig: DriveSignals, model: NominalModel) -> Context:
-    """Residual equations of ``model`` on ``sig`` (module docstring; the induction machine:
-    :func:`drive_diagnosis.im_equations.build_im`)."""
-    if sig.machine == "induction":
-        from .im_equations import build_im
-        return build_im(sig, model)
-    ctx = Context(sig, model)
-    dt, n = sig.dt, sig.n
-    a = ctx.a
+def motion_signals(sig: DriveSignals, a: dict) -> float:
+    """The speed and acceleration signals every residual equation uses, into ``a``:
+    ``w_int`` (mean speed over each period), ``w_c`` (centred speed), ``acc``, ``w_s``
+    (smooth speed for nonlinear terms), ``theta``, ``t``; from the angle when it was
+    measured, else from the speed. Returns the electrical band ``f_e`` [Hz]."""
+    dt = sig.dt
     th = sig.theta_m
     if sig.position_measured:
         # mean speed over [t_k, t_k+1] from the angle difference; one encoder count per
@@ -163,10 +160,23 @@ def build(sig: DriveSignals, model: NominalModel) -> Context:
         w_int = _mid(sig.omega_m)
         w_c = sig.omega_m
         acc = np.gradient(sig.omega_m, dt)
-    f_m = min(150.0, 0.1 / dt)
-    f_e = min(200.0, 0.1 / dt)
     w_s = lowpass(w_c, 200.0 if dt < 1e-3 else 0.2 / dt, dt)   # smooth speed for nonlinear terms
     a.update(w_int=w_int, w_c=w_c, acc=acc, w_s=w_s, theta=th, t=sig.t)
+    return min(200.0, 0.1 / dt)
+
+
+def build(sig: DriveSignals, model: NominalModel) -> Context:
+    """Residual equations of ``model`` on ``sig`` (module docstring; the induction machine:
+    :func:`drive_diagnosis.im_equations.build_im`)."""
+    if sig.machine == "induction":
+        from .im_equations import build_im
+        return build_im(sig, model)
+    ctx = Context(sig, model)
+    dt, n = sig.dt, sig.n
+    a = ctx.a
+    f_m = min(150.0, 0.1 / dt)
+    f_e = motion_signals(sig, a)
+    w_int, w_c, acc, w_s, th = a["w_int"], a["w_c"], a["acc"], a["w_s"], a["theta"]
     edge = max(int(round(2.0 / (f_m * dt))), 5)
     valid = np.ones(n, bool)
     valid[:edge] = valid[-edge:] = False

@@ -57,7 +57,7 @@ import numpy as np
 
 from drive_plant.im_kernels import ladder_bar
 
-from .equations import OMEGA_REST, Context, Equation, _diff, _dilate, _mid, lowpass
+from .equations import OMEGA_REST, Context, Equation, _diff, _dilate, lowpass, motion_signals
 from .signals import DriveSignals, NominalModel
 
 _PSI_MIN = 1.0e-3      # [V s], the plant's threshold for an undefined slip frequency
@@ -342,22 +342,12 @@ def build_im(sig: DriveSignals, model: NominalModel) -> Context:
     ctx = Context(sig, model)
     dt, n = sig.dt, sig.n
     a = ctx.a
-    th = sig.theta_m
-    if sig.position_measured:
-        w_int = lowpass(_diff(th, dt), min(500.0, 0.2 / dt), dt)
-        w_c = np.gradient(th, dt)
-        acc = np.concatenate([[0.0], (th[2:] - 2 * th[1:-1] + th[:-2]) / dt ** 2, [0.0]])
-    else:
-        w_int = _mid(sig.omega_m)
-        w_c = sig.omega_m
-        acc = np.gradient(sig.omega_m, dt)
     # the mechanical band: the second difference of a 1024-count encoder angle at 5 kHz
     # (the IM rig) has 1.4 N m rms of quantisation noise below 150 Hz (J domega/dt), 0.02 N m
     # below 30 Hz (it grows as f_cut^2.5); the mechanical dynamics are far slower
     f_m = min(30.0, 0.1 / dt)
-    f_e = min(200.0, 0.1 / dt)
-    w_s = lowpass(w_c, 200.0 if dt < 1e-3 else 0.2 / dt, dt)
-    a.update(w_int=w_int, w_c=w_c, acc=acc, w_s=w_s, theta=th, t=sig.t)
+    f_e = motion_signals(sig, a)
+    w_int, w_c, acc, w_s = a["w_int"], a["w_c"], a["acc"], a["w_s"]
     im = IMModel(sig, model, w_int)
     a["im"] = im
     b = im.base
