@@ -428,6 +428,23 @@ def magnitude_error(effect: str, truth: dict, found: dict, kind: str) -> float |
     return abs(f - t) / abs(t)
 
 
+#: the held-out reductions the bench reports (rms ratio, best signal): ``nominal`` the
+#: contract's before -> after (the nominal model -> the updated model) in the fit's band;
+#: ``wideband`` the same unfiltered (floored by the sensor noise and the encoder count);
+#: ``effects`` the named effects alone (the updated model without them, refitted -> the
+#: updated model) in band: the refinement of a few-% detuned nominal model alone reduces a
+#: clean recording's residual many times, this one is 1 on a clean recording
+REDUCTIONS = {"nominal": ("before", "rms"), "wideband": ("before", "rms_wideband"),
+              "effects": ("refined_nominal", "rms")}
+
+
+def held_out_reduction(fit: dict, ref: str = "refined_nominal", key: str = "rms") -> float | None:
+    """Largest per-signal ratio of the ``ref`` model's held-out rms to the updated model's."""
+    b, a = fit.get(ref) or {}, fit.get("after") or {}
+    rs = [b[s][key] / a[s][key] for s in b if s in a and key in b[s] and key in a[s] and a[s][key] > 0]
+    return max(rs) if rs else None
+
+
 def score(cases: list, key: str = "diagnosis") -> dict:
     """Naming accuracy, confusion, false alarms, magnitude errors, held-out reduction."""
     per = {}
@@ -435,7 +452,7 @@ def score(cases: list, key: str = "diagnosis") -> dict:
     clean_total = clean_alarm = 0
     exact = 0
     mags: dict = {}
-    reductions = []
+    reductions: dict = {}
     for c in cases:
         d = c.get(key) or {}
         names = sorted({e["name"] for e in d.get("effects", [])})
@@ -469,16 +486,25 @@ def score(cases: list, key: str = "diagnosis") -> dict:
                 if err is not None:
                     mags.setdefault(t, []).append(err)
         if truth and d.get("fit"):
-            b, a = d["fit"].get("before", {}), d["fit"].get("after", {})
-            rs = [b[s]["rms"] / a[s]["rms"] for s in b if s in a and a[s]["rms"] > 0]
-            if rs:
-                reductions.append(max(rs))
+            for kind_r, (ref, key_rms) in REDUCTIONS.items():
+                r = held_out_reduction(d["fit"], ref, key_rms)
+                if r is not None:
+                    reductions.setdefault(kind_r, []).append(r)
     return {"cases": len(cases), "exact": exact, "per_effect": per, "confusion": conf,
             "clean": clean_total, "false_alarms": clean_alarm,
             "magnitude_error_median": {k: float(np.median(v)) for k, v in mags.items()},
             "magnitude_within_15pct": {k: float(np.mean(np.array(v) < 0.15)) for k, v in mags.items()},
-            "held_out_reduction_median": float(np.median(reductions)) if reductions else None,
-            "held_out_reduction_ge3": float(np.mean(np.array(reductions) >= 3)) if reductions else None}
+            **{f"held_out_reduction{sfx}_{stat}": (float(f(np.array(reductions[kr]))) if reductions.get(kr) else None)
+               for kr, sfx in (("nominal", ""), ("wideband", "_wideband"), ("effects", "_effects_alone"))
+               for stat, f in (("median", np.median), ("ge3", lambda v: np.mean(v >= 3)))}}
+
+
+def _fmt(x) -> str:
+    return "-" if x is None else f"{x:.1f}"
+
+
+def _pct(x) -> str:
+    return "-" if x is None else f"{100 * x:.0f} %"
 
 
 def table_md(s_proj: dict, s_base: dict | None) -> str:
@@ -579,8 +605,13 @@ def run_bench(n: int = 10, seed: int = 1, out: str | Path | None = None, machine
     md = [f"# rig diagnose-bench --n {n} --seed {seed} --sizes {sizes}"
           + (f" --effect {effect}" if effect else ""), "",
           table_md(s_proj, s_base), "", "Confusion matrix (rig diagnose):", "", confusion_md(s_proj), "",
-          f"Held-out prediction-error rms reduction where an effect was present: median "
-          f"{s_proj['held_out_reduction_median']}, share >= 3x: {s_proj['held_out_reduction_ge3']}",
+          "Held-out prediction-error rms reduction where an effect was present (best signal): "
+          + "; ".join(f"{label}: median {_fmt(s_proj[f'held_out_reduction{sfx}_median'])} x, "
+                      f">= 3 x in {_pct(s_proj[f'held_out_reduction{sfx}_ge3'])}"
+                      for sfx, label in (("", "nominal -> updated model, in the fit's band"),
+                                         ("_wideband", "the same unfiltered"),
+                                         ("_effects_alone", "the named effects alone (updated model without "
+                                                            "them -> updated), in band"))),
           f"Wall time per diagnosis (2 s recording, separate process): median {np.median(walls):.1f} s", ""]
     md.append("| case | machine | voltages | hidden | rig diagnose | PySINDy |")
     md.append("|---|---|---|---|---|---|")

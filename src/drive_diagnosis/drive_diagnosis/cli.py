@@ -48,7 +48,10 @@ def cmd_diagnose(args) -> int:
     for s, v in d.fit_before.items():
         a = d.fit_after.get(s)
         if a:
-            print(f"  {s}: held-out rms {v['rms']:.4g} -> {a['rms']:.4g} (NRMSE {v['nrmse']:.3g} -> {a['nrmse']:.3g})")
+            r = d.fit_refined.get(s, v)
+            print(f"  {s}: held-out rms {v['rms']:.4g} (refined {r['rms']:.4g}) -> {a['rms']:.4g} in the "
+                  f"{v['band_Hz']:.0f} Hz band (NRMSE {v['nrmse']:.3g} -> {a['nrmse']:.3g}; "
+                  f"wideband {v['rms_wideband']:.4g} -> {a['rms_wideband']:.4g})")
     print(f"  json: {args.json}")
     if args.report:
         print(f"  report: {Path(args.report) / 'report.md'}")

@@ -39,6 +39,7 @@ class Diagnosis:
     refinements: list
     fit_before: dict
     fit_after: dict
+    fit_refined: dict
     findings: list
     candidates: list
     notes: list
@@ -51,7 +52,10 @@ class Diagnosis:
     def as_json(self) -> dict:
         return {"machine": self.machine,
                 "effects": self.effects,
-                "fit": {"before": self.fit_before, "after": self.fit_after, "held_out": True},
+                "fit": {"before": self.fit_before, "after": self.fit_after, "held_out": True,
+                        "refined_nominal": self.fit_refined,
+                        "band": "rms/nrmse: prediction error in the fit's band (the equation's "
+                                "state-variable filter, band_Hz); *_wideband: unfiltered"},
                 "path": self.path,
                 "refinements": self.refinements,
                 "findings": [f["text"] for f in self.findings],
@@ -158,6 +162,7 @@ def diagnose(recording, model: str | Path | None = None, report_dir: str | Path 
                          "cogging": nom.extras.cogging.to_mapping(),
                          "thermal": nom.extras.thermal.to_mapping()}
     effects_out, refinements = [], []
+    named_keys: set = set()      # the candidates that gave a named effect
     for i, (d, th, sd) in enumerate(zip(final.designs, final.theta, final.sd)):
         eff = d.effect
         applied = eff.apply(th, ctx, upd)
@@ -173,6 +178,7 @@ def diagnose(recording, model: str | Path | None = None, report_dir: str | Path 
                                 "why": f"within the tuning tolerance ({words}): a nominal value a few % off, "
                                        f"not missing physics"})
             continue
+        named_keys.add(eff.key)
         imp = drop_one_improvement(sel, chosen, i)
         for name, params, words in named:
             if any(e["name"] == name for e in effects_out):
@@ -186,6 +192,11 @@ def diagnose(recording, model: str | Path | None = None, report_dir: str | Path 
     _, held = sel.train, sel.held
     before, errs_b = residual_table(ctx, [], [], held)
     after, errs_a = residual_table(ctx, held_fit.designs, held_fit.theta, held)
+    # the updated model without the named effects (refinements and within-tolerance
+    # parameter changes refitted alone): what the named effects alone improve on
+    kept = [d for d in held_fit.designs if d.effect.key not in named_keys]
+    ref_fit = sel.fit(kept) if len(kept) < len(held_fit.designs) else held_fit
+    refined, _ = residual_table(ctx, ref_fit.designs, ref_fit.theta, held)
     cand_rows = []
     for key, row in sorted(table.items(), key=lambda kv: -kv[1]["net"]):
         cand_rows.append({"candidate": key, "effect": row["effect"].name,
@@ -200,7 +211,7 @@ def diagnose(recording, model: str | Path | None = None, report_dir: str | Path 
                                                        "rated", "converter", "sensors", "load")}
     upd_clean["description"] = f"updated by rig diagnose from {Path(str(recording)).name}"
     diag = Diagnosis(machine=sig.machine, path=path, effects=effects_out, refinements=refinements,
-                     fit_before=before, fit_after=after, findings=found, candidates=cand_rows,
+                     fit_before=before, fit_after=after, fit_refined=refined, findings=found, candidates=cand_rows,
                      notes=notes, updated_model=upd_clean, updated_extras=extras_upd, context=ctx)
     diag.extra.update(errs_before=errs_b, errs_after=errs_a, base_fit=base_fit, held_fit=held_fit,
                       selector=sel)

@@ -160,12 +160,20 @@ def write_report(diag, out: Path) -> Path:
                   "held-out fit by more than its parameter penalty."]
     lines += ["", "## Where the residual lives (refined nominal model)", ""]
     lines += [f"- {f['text']}" for f in diag.findings]
-    lines += ["", "## Fit on held-out data (multiple shooting)", "", "| signal | rms before | rms after | NRMSE before | NRMSE after |",
-              "|---|---|---|---|---|"]
+    lines += ["", "## Fit on held-out data (multiple shooting)", "",
+              "Prediction errors in the fit's band (each equation's state-variable filter, cut-off "
+              "`band`); `wideband`: unfiltered, floored by the sensor noise and the encoder count. "
+              "`refined`: the nominal model with its refinements only (what the named effects alone improve on).", "",
+              "| signal | band [Hz] | rms nominal | rms refined | rms updated | NRMSE nominal | NRMSE updated "
+              "| wideband rms nominal | wideband rms updated |",
+              "|---|---|---|---|---|---|---|---|---|"]
+    nan = float("nan")
     for s, b in diag.fit_before.items():
         a = diag.fit_after.get(s, {})
-        lines.append(f"| {s} | {b['rms']:.4g} | {a.get('rms', float('nan')):.4g} | {b['nrmse']:.4g} | "
-                     f"{a.get('nrmse', float('nan')):.4g} |")
+        r = diag.fit_refined.get(s, {})
+        lines.append(f"| {s} | {b.get('band_Hz', nan):.0f} | {b['rms']:.4g} | {r.get('rms', nan):.4g} | "
+                     f"{a.get('rms', nan):.4g} | {b['nrmse']:.4g} | {a.get('nrmse', nan):.4g} | "
+                     f"{b.get('rms_wideband', nan):.4g} | {a.get('rms_wideband', nan):.4g} |")
     lines += ["", "## Candidates (ranked by held-out log-likelihood gain net of the parameter penalty)", "",
               "| candidate | parameters | gain | net | t | held-out rms ratio | selected |", "|---|---|---|---|---|---|---|"]
     for c in diag.candidates:

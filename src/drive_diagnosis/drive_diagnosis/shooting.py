@@ -85,10 +85,37 @@ def signal_of(ctx, name: str) -> np.ndarray | None:
             "i0": None if s.i_abc is None else s.i_abc.sum(axis=1) / 3.0}.get(name)
 
 
+def _scale(ctx, sname: str, ok: np.ndarray) -> float:
+    """The NRMSE denominator: the signal's standard deviation on the used samples (for
+    ``theta_m`` its deviation from constant speed within the windows)."""
+    x = signal_of(ctx, sname)
+    if x is None:
+        return 1.0
+    if sname != "theta_m":
+        return float(np.std(x[ok]))
+    h = max(int(round(H_THETA / ctx.sig.dt)), 20)
+    dev = []
+    for s, f in _windows(ctx.sig.n, h):
+        if ok[s:f].all():
+            tt = np.arange(f - s)
+            c = np.polyfit(tt, x[s:f], 1)
+            dev.append(x[s:f] - np.polyval(c, tt))
+    return float(np.sqrt(np.mean(np.concatenate(dev) ** 2))) if dev else 1.0
+
+
 def residual_table(ctx, designs: list, thetas: list, mask: np.ndarray) -> tuple[dict, dict]:
-    """Per-signal rms and NRMSE of the shooting prediction errors on ``mask``; and the errors."""
+    """Per-signal rms and NRMSE of the shooting prediction errors on ``mask``; and the errors.
+
+    Two bands per signal. ``rms``/``nrmse``: the prediction error in the band the model is
+    fitted in, i.e. driven by the equation error through the equation's own state-variable
+    filter (Ljung's prefiltered prediction error; the filter is linear and time-invariant, so
+    this is the low-passed prediction error): the sensor noise and encoder quantisation above
+    the band, which no plant model can predict, are left out. ``rms_wideband``/
+    ``nrmse_wideband``: the unfiltered prediction error, whose floor is that measurement noise
+    (the encoder count ``q/sqrt 12`` for the angle, the current sensor's noise for the
+    currents). ``band_Hz`` is the filter's cut-off.
+    """
     table, errs = {}, {}
-    dt = ctx.sig.dt
     for name, eq in ctx.eqs.items():
         eps = eq.y.copy()
         coef = eq.coef
@@ -100,25 +127,17 @@ def residual_table(ctx, designs: list, thetas: list, mask: np.ndarray) -> tuple[
                 if pname == eq.deriv_param:
                     coef = coef + th[j]
             eps -= X @ th
-        pe = prediction_errors(ctx, eq, eps, coef, mask)
-        for sname, e in pe.items():
+        wide = prediction_errors(ctx, eq, eps, coef, mask)
+        band = prediction_errors(ctx, eq, eq.filt(eps, ctx.sig.dt), coef, mask)
+        for sname, e in band.items():
             ok = np.isfinite(e)
             if ok.sum() < 10:
                 continue
-            x = signal_of(ctx, sname)
+            scale = max(_scale(ctx, sname, ok), 1e-300)
             rms = float(np.sqrt(np.mean(e[ok] ** 2)))
-            if sname == "theta_m":
-                # normalise by the angle's deviation from constant speed within the windows
-                h = max(int(round(H_THETA / dt)), 20)
-                dev = []
-                for s, f in _windows(ctx.sig.n, h):
-                    if ok[s:f].all():
-                        tt = np.arange(f - s)
-                        c = np.polyfit(tt, x[s:f], 1)
-                        dev.append(x[s:f] - np.polyval(c, tt))
-                scale = float(np.sqrt(np.mean(np.concatenate(dev) ** 2))) if dev else 1.0
-            else:
-                scale = float(np.std(x[ok])) if x is not None else 1.0
-            table[sname] = {"rms": rms, "nrmse": rms / max(scale, 1e-300)}
+            ew = wide[sname]
+            rms_w = float(np.sqrt(np.mean(ew[ok] ** 2)))
+            table[sname] = {"rms": rms, "nrmse": rms / scale, "rms_wideband": rms_w,
+                            "nrmse_wideband": rms_w / scale, "band_Hz": float(eq.f_cut)}
             errs[sname] = e
     return table, errs
