@@ -9,8 +9,9 @@
    Rr 0.4-1.0, ...), a detuning of the
    nominal model (each of R, L, J, B, Ke = Kt / psi_pm by up to +-3 %), and whether the
    voltages are recorded (85 %; otherwise a current-controlled recording, mechanical effects
-   only). The experiment is :func:`excitation_scenario` (closed-loop speed control with
-   reversals and load steps; the controller is designed on the *nominal* model), run
+   only). The experiment is the rig's registered ``diagnosis_excitation`` scenario
+   (:func:`excitation_scenario`; closed-loop speed control with reversals and load steps,
+   the controller designed on the *nominal* model), run
    composed with the rig's own plant stages, the truth plant carrying the hidden effect;
    sensor noise and quantisation are the machine file's. The bag's description holds the
    nominal model only; the truth goes to ``truth.json`` outside the bag directory.
@@ -48,67 +49,17 @@ EFFECTS = {
 }
 NEEDS_VOLTAGE = {"dead_time", "thermal_resistance", "current_sensor_gain", "flux_harmonics", "saturation",
                  "deep_bar"}
-#: the IM excitation's rotor magnetising-current reference [A] (rated 2.2 A): at reduced flux
-#: the same torque takes a larger i_q and a slip frequency ``i_q / (tau_r i_mr)`` where the
-#: deep-bar Rr shows (95th percentile 19-23 Hz: Rr +3-5 %; at rated flux and slip <= 0.23 %)
-IM_IMR = 0.6
+#: the benchmark recording's length [s]
 DURATION = 2.0
 
 
-def excitation_profiles(kind: str, duration: float = DURATION):
-    """Speed and load profiles with reversals and load steps (drive_core.profiles JSON), the
-    2 s pattern repeated up to ``duration``."""
-    if kind == "dc":
-        sp = [[0, 0], [0.05, 150], [0.3, 150], [0.45, -100], [0.7, -100], [0.8, 40], [1.0, 250],
-              [1.2, 250], [1.35, -200], [1.6, -200], [1.7, 0], [1.8, 80], [2.0, 80]]
-        ld = [[0, 0], [0.2, 0.6], [0.55, -0.4], [0.9, 0.9], [1.3, 0.2], [1.65, -0.7], [1.85, 0.3]]
-    elif kind == "induction":
-        # reversals at the current limit and load steps to 3 N m (45 % of rated) at reduced flux
-        sp = [[0, 0], [0.05, 60], [0.3, 60], [0.45, -40], [0.7, -40], [0.8, 20], [1.0, 80],
-              [1.2, 80], [1.35, -70], [1.6, -70], [1.7, 0], [1.8, 30], [2.0, 30]]
-        ld = [[0, 0], [0.2, 2.0], [0.55, -1.5], [0.9, 3.0], [1.3, 1.0], [1.65, -2.5], [1.85, 1.0]]
-    else:
-        sp = [[0, 0], [0.05, 30], [0.3, 30], [0.45, -20], [0.7, -20], [0.8, 10], [1.0, 40],
-              [1.2, 40], [1.35, -35], [1.6, -35], [1.7, 0], [1.8, 15], [2.0, 15]]
-        ld = [[0, 0], [0.2, 2.5], [0.55, -1.5], [0.9, 4.0], [1.3, 1.0], [1.65, -3.0], [1.85, 1.5]]
-    reps = max(1, int(math.ceil(duration / DURATION)))
-    sp = [[p[0] + r * DURATION + (1e-3 if r and p[0] == 0 else 0.0), p[1]] for r in range(reps) for p in sp]
-    ld = [[p[0] + r * DURATION + (1e-3 if r and p[0] == 0 else 0.0), p[1]] for r in range(reps) for p in ld]
-    return {"kind": "pwl", "points": sp}, {"kind": "steps", "points": ld}
-
-
 def excitation_scenario(kind: str, nominal_overrides: dict, seed: int, duration: float = DURATION):
-    """The benchmark experiment on the rig's scenarios, nominal model in every node's config."""
+    """The benchmark's experiment: the rig's ``diagnosis_excitation`` scenario of ``kind`` with
+    the nominal model ``nominal_overrides`` (machine-file sections) in every node's config."""
     from drive_rig import scenarios
-    from drive_rig.scenarios import NodeSpec
 
-    sp, ld = excitation_profiles(kind, duration)
-    if kind == "dc":
-        base = scenarios.make("speed_step", duration=duration, seed=seed)
-    elif kind == "induction":
-        base = scenarios.make("im_speed_step", duration=duration, seed=seed)
-    else:
-        base = scenarios.make("pmsm_speed_step", duration=duration, seed=seed, harmonics=False, cogging=False)
-    ovr = json.dumps(nominal_overrides)
-    nodes = {}
-    for name, ns in base.nodes.items():
-        cfg = dict(ns.config)
-        if "machine_overrides" in cfg or name in ("plant", "controller", "supervisor"):
-            cfg["machine_overrides"] = ovr
-        if name == "scenario":
-            cfg["speed_profile"] = json.dumps(sp)
-            cfg["load_profile"] = json.dumps(ld)
-        if kind == "induction" and name == "controller":
-            # designed on the nominal model, a plain T circuit: constant parameters (the global
-            # estimator's thermal and deep-bar models are not part of it)
-            cfg.update(imr_rated=IM_IMR, estimator="none")
-        if kind == "induction" and name == "plant":
-            cfg.update(thermal=False, deep_bar=False)     # the nominal model: a plain T circuit
-        nodes[name] = NodeSpec(ns.package, ns.executable, ns.stage, config=cfg)
-    import dataclasses
-    return dataclasses.replace(base, name="diagnosis_excitation",
-                               title=f"diagnosis excitation ({kind}): reversals and load steps",
-                               nodes=nodes, parameters={"kind": kind, "seed": seed})
+    return scenarios.make("diagnosis_excitation", kind=kind, duration=float(duration), seed=seed,
+                          machine_overrides=json.dumps(nominal_overrides))
 
 
 def _u(rng, lo, hi):

@@ -1107,6 +1107,101 @@ def pmsm_sensorless_speed_step(speed: float = 100.0, t_ramp: float = 0.3, speed_
                                                   "t_load": t_load, "estimators": [f"sensorless_{estimator}"]}})
 
 
+# -- the concealed-effect benchmark's experiment (issue 5; drive_diagnosis.bench) ---------------
+
+#: the rig (its speed-step scenario: machine file and control period dt) of each machine kind
+DIAGNOSIS_RIGS = {"dc": "speed_step", "pmsm": "pmsm_speed_step", "induction": "im_speed_step"}
+#: the length [s] of the excitation's speed and load pattern (repeated up to the duration)
+DIAGNOSIS_PERIOD = 2.0
+#: the IM excitation's rotor magnetising-current reference [A] (rated 2.2 A): at reduced flux
+#: the same torque takes a larger i_q and a slip frequency ``i_q / (tau_r i_mr)`` where the
+#: deep-bar Rr shows (95th percentile 19-23 Hz: Rr +3-5 %; at rated flux and slip <= 0.23 %)
+DIAGNOSIS_IM_IMR = 0.6
+#: per kind, the pattern's speed corners [t s, omega_m rad/s] (linear between) and load
+#: steps [t s, T_L N m]: reversals and load steps of both signs (the IM's at the current
+#: limit, to 3 N m = 45 % of rated, at reduced flux)
+_DIAGNOSIS_PATTERNS = {
+    "dc": ([[0, 0], [0.05, 150], [0.3, 150], [0.45, -100], [0.7, -100], [0.8, 40], [1.0, 250],
+            [1.2, 250], [1.35, -200], [1.6, -200], [1.7, 0], [1.8, 80], [2.0, 80]],
+           [[0, 0], [0.2, 0.6], [0.55, -0.4], [0.9, 0.9], [1.3, 0.2], [1.65, -0.7], [1.85, 0.3]]),
+    "induction": ([[0, 0], [0.05, 60], [0.3, 60], [0.45, -40], [0.7, -40], [0.8, 20], [1.0, 80],
+                   [1.2, 80], [1.35, -70], [1.6, -70], [1.7, 0], [1.8, 30], [2.0, 30]],
+                  [[0, 0], [0.2, 2.0], [0.55, -1.5], [0.9, 3.0], [1.3, 1.0], [1.65, -2.5], [1.85, 1.0]]),
+    "pmsm": ([[0, 0], [0.05, 30], [0.3, 30], [0.45, -20], [0.7, -20], [0.8, 10], [1.0, 40],
+              [1.2, 40], [1.35, -35], [1.6, -35], [1.7, 0], [1.8, 15], [2.0, 15]],
+             [[0, 0], [0.2, 2.5], [0.55, -1.5], [0.9, 4.0], [1.3, 1.0], [1.65, -3.0], [1.85, 1.5]]),
+}
+
+
+def diagnosis_excitation_profiles(kind: str, duration: float = DIAGNOSIS_PERIOD) -> tuple[dict, dict]:
+    """The diagnosis excitation's speed reference (``pwl``, rad/s) and load torque (``steps``,
+    N m) profiles (drive_core.profiles JSON): the kind's :data:`DIAGNOSIS_PERIOD` pattern
+    repeated up to ``duration`` [s], each repetition's first corner 1 ms after the last's end."""
+    if kind not in _DIAGNOSIS_PATTERNS:
+        raise ParameterError(f"scenario diagnosis_excitation: kind must be one of "
+                             f"{', '.join(sorted(_DIAGNOSIS_PATTERNS))}, got {kind!r}")
+    sp, ld = _DIAGNOSIS_PATTERNS[kind]
+    reps = max(1, int(math.ceil(duration / DIAGNOSIS_PERIOD)))
+
+    def repeat(points):
+        return [[p[0] + r * DIAGNOSIS_PERIOD + (1e-3 if r and p[0] == 0 else 0.0), p[1]]
+                for r in range(reps) for p in points]
+    return {"kind": "pwl", "points": repeat(sp)}, {"kind": "steps", "points": repeat(ld)}
+
+
+@scenario
+def diagnosis_excitation(kind: str = "dc", duration: float = DIAGNOSIS_PERIOD, seed: int = 0,
+                         machine_overrides: str = "") -> Scenario:
+    """Diagnosis excitation (issue 5): speed reversals and load steps under closed-loop speed control on the DC, PMSM or IM rig, every node on the nominal model (the recordings of the concealed-effect benchmark, `rig diagnose-bench`).
+
+    ``kind`` (``dc`` | ``pmsm`` | ``induction``) picks the rig of :data:`DIAGNOSIS_RIGS`
+    (its machine file and control period): the DC servo's cascaded PI, the PMSM's FOC with
+    i_d = 0 (flux harmonics and cogging off: the nominal model is the ideal machine), the
+    IM's IRFOC at the reduced flux :data:`DIAGNOSIS_IM_IMR` with constant parameters (the
+    plant's thermal and deep-bar models off, the controller's estimator none: a plain T
+    circuit). Speed and load follow :func:`diagnosis_excitation_profiles` over ``duration``
+    [s]; ``seed`` seeds the plant's sensor noise. ``machine_overrides`` (JSON/YAML text of
+    machine-file sections, as ``drive_core.machines.load_machine_with_overrides``) is the
+    nominal model's deviation from the machine file, given to every node that loads the
+    machine (the plant included: the benchmark swaps in its truth plant, the recording's
+    description keeps this nominal one).
+    """
+    args = _args()
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        raise ParameterError(f"scenario diagnosis_excitation: duration must be a finite time > 0 s, "
+                             f"got {duration!r}")
+    sp, ld = diagnosis_excitation_profiles(kind, duration)
+    rig = parameters(DIAGNOSIS_RIGS[kind])
+    machine, dt = rig["machine"], rig["dt"]
+    try:
+        load_machine_with_overrides(machine, machine_overrides)
+    except ParameterError as exc:
+        raise ParameterError(f"scenario diagnosis_excitation: machine_overrides on {machine}: {exc}") from None
+    title = f"Diagnosis excitation ({kind}): speed reversals and load steps over {duration:g} s"
+    analysis = {"tracking": {"t0": 0.0, "t1": duration}}
+    if kind == "dc":
+        sc = _dc_rig("diagnosis_excitation", title, duration=duration, dt=dt, seed=seed, machine=machine,
+                     speed_profile=sp, load_profile=ld, parameters=args, analysis=analysis)
+    elif kind == "induction":
+        sc = _im_rig("diagnosis_excitation", title, duration=duration, dt=dt, seed=seed, machine=machine,
+                     speed_profile=sp, load_profile=ld, estimator="none", thermal=False, deep_bar=False,
+                     controller_extra={"imr_rated": DIAGNOSIS_IM_IMR}, parameters=args, analysis=analysis)
+    else:
+        base = pmsm_speed_step(harmonics=False, cogging=False, duration=duration, dt=dt, seed=seed,
+                               machine=machine)
+        s = base.nodes["scenario"]
+        nodes = dict(base.nodes, scenario=NodeSpec(s.package, s.executable, s.stage, config={
+            **s.config, "speed_profile": json.dumps(sp), "load_profile": json.dumps(ld)}))
+        sc = Scenario(name="diagnosis_excitation", title=title, duration=duration, nodes=nodes,
+                      parameters=args, analysis=analysis)
+    # the nominal model in every node that loads the machine
+    nodes = {n: NodeSpec(ns.package, ns.executable, ns.stage, config=(
+        {**ns.config, "machine_overrides": machine_overrides} if "machine" in ns.config else ns.config))
+        for n, ns in sc.nodes.items()}
+    return Scenario(name=sc.name, title=sc.title, duration=sc.duration, nodes=nodes,
+                    parameters=args, analysis=sc.analysis, record_every=sc.record_every)
+
+
 # seed 001 §9.4 motion control on the PMSM and the IRFOC's speed accuracy (Fig. 9-16) (issue 6)
 # register their scenarios here, in the one registry
 from . import motion_scenarios, speed_accuracy  # noqa: E402,F401
