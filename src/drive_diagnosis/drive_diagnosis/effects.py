@@ -20,13 +20,15 @@ coulomb_friction       M: sg(omega) (+ sg(omega) exp(-(omega/w_s)^2))        dT_
 cogging                M: -cos(k theta_m), -sin(k theta_m), k = N_c, 2 N_c   a_k, b_k
 flux_harmonics         Ed: omega_e sin(6,12 theta_e); Eq: omega_e cos(..);   Psi_d6, Psi_d12,
                        M: -3/2 p (sin(..) i_d, cos(..) i_q)                  Psi_q6, Psi_q12
-dead_time              E: sign(i) (DC);  Ed/Eq: -dv_dq(sign(i_abc)) (PMSM)   dV
+dead_time              E: sign(i) (DC);  Ed/Eq: -dv_dq(sign(i_abc)) (PMSM;   dV
+                       second pass: the signs given the period's residual)
 thermal_resistance     E: i theta_T(t) (theta_T: copper loss through a       dR_end
                        first-order thermal network, tau on a grid; DC
                        second pass: the plant's network, loss growing
                        with R, at the fitted size, tau refined)
 saturation             E: -3 L i^2 di/dt (Eq: -3 Lq i_q^2 di_q/dt,           k_sat
-                       Ed: omega_e Lq i_q^3);  L(i) = L (1 - k i^2)
+                       Ed: omega_e Lq i_q^3);  L(i) = L (1 - k i^2) (PMSM
+                       second pass: the atan flux map's shape, iterated)
 =====================  ===================================================  ====================
 
 ``tolerance`` says what counts as missing physics rather than a nominal value a few percent
@@ -555,13 +557,91 @@ def expected_sign(ctx) -> np.ndarray:
     return erf(i / (math.sqrt(2.0) * sigma))
 
 
-def dq_deadtime_unit(ctx):
+def voltage_angle(ctx) -> np.ndarray:
+    """Electrical angle [rad] the recorded voltages of each period were turned into the rotor
+    frame with: PMSM, the period's midpoint angle plus half an encoder count (the encoder reads
+    below the true angle by half a count on average; :func:`drive_diagnosis.signals.prepare`);
+    else ``the_mid``. A stationary-frame converter error is rotated with it, so that it
+    cancels against the voltage it is part of (with ``the_mid`` alone the 3 mrad between the two
+    left 0.05 V of a 9 V dead time in the d-axis voltage)."""
+    if ctx.sig.machine != "pmsm":
+        return ctx.a["the_mid"]
+    return ctx.a["the_mid"] + ctx.P.p * math.pi / ctx.spec.sensors.encoder_cpr
+
+
+def dq_deadtime_unit(ctx, signs: np.ndarray | None = None):
     """Rotor-frame voltage error of a unit per-leg error ``-sign(i_x)`` (zero sequence removed;
-    the sign as :func:`expected_sign` of the phase currents)."""
+    the sign as :func:`expected_sign` of the phase currents, or ``signs`` (n, 3)), turned with
+    the voltages' angle (:func:`voltage_angle`)."""
     from .signals import clarke, park
-    e = -expected_sign(ctx)
+    e = -(expected_sign(ctx) if signs is None else signs)
     al, be = clarke(e[:, 0], e[:, 1], e[:, 2])
-    return park(ctx.a["the_mid"], al, be)
+    return park(voltage_angle(ctx), al, be)
+
+
+#: a phase's sign is ambiguous where its expected sign (:func:`expected_sign`) is below this
+AMBIGUOUS_SIGN = 1.0 - 1e-6
+
+
+def posterior_sign(ctx, dV: float, resid: dict) -> np.ndarray:
+    """``E[sign(i_true) | measured currents, one-step voltage residual]`` of the PMSM's phase
+    currents (n, 3): the second pass of the dead-time regressor (seed 003 eq. (2) with the
+    converter's per-leg error ``-dV sign(i_x)`` of the three-phase plant's inverter).
+
+    Near a zero crossing the converter's error drives the true current through zero every
+    period (a chatter of ``dV dt / L``, 0.45 A at 9 V), while the reading there (noise and
+    ADC quantum 0.01-0.02 A) says little about its sign: :func:`expected_sign` gives those
+    periods a fraction of the step, and the rest, ``+-dV`` in one period, is left in the
+    residual, a part of it in the d-axis voltage where saturation's ``omega_e Lq i_q^3`` takes
+    it. The period's own voltage residual does tell the sign: the hypotheses differ by
+    ``2 dV`` in one leg. For each period with an ambiguous phase (``|E[sign]| <``
+    :data:`AMBIGUOUS_SIGN`) every sign triple ``s`` is weighted by its prior from the reading,
+    ``prod_x Phi(s_x i_x / sigma)``, times the Gaussian likelihood of the rotor-frame
+    residual ``r = resid - dV park(clarke(s))`` with each equation's noise (robust scale of
+    the residual at the unambiguous periods); the weighted mean of ``s`` is returned (the
+    other periods keep :func:`expected_sign`).
+
+    Parameters
+    ----------
+    ctx : Context
+        A PMSM context with phase currents.
+    dV : float
+        Per-leg voltage error of the first pass [V].
+    resid : dict
+        ``{"Ed": r_d, "Eq": r_q}``: unfiltered residual of the model without the dead time
+        (the nominal residual less every other fitted effect) [V].
+    """
+    from scipy.special import log_ndtr
+
+    from .equations import current_sigma
+    from .signals import clarke, park
+    E = expected_sign(ctx)
+    sigma = current_sigma(ctx.spec)
+    amb = (np.abs(E) < AMBIGUOUS_SIGN).any(axis=1)
+    if not (sigma > 0.0 and dV > 0.0 and amb.any()):
+        return E
+    i = ctx.a.get("i_sign", ctx.sig.i_abc)[amb] / sigma
+    the = voltage_angle(ctx)[amb]
+    r = [resid[e] for e in ("Ed", "Eq")]
+    # each equation's one-period noise: robust scale where every sign is clear
+    ud, uq = dq_deadtime_unit(ctx, E)
+    ok = ~amb & ctx.eqs["Ed"].mask
+    scale = []
+    for rr, u in zip(r, (ud, uq)):
+        x = (rr + dV * u)[ok]
+        scale.append(max(1.4826 * float(np.median(np.abs(x - np.median(x)))) if len(x) else 1.0, 1e-6))
+    hyp = np.array([(a, b, c) for a in (-1.0, 1.0) for b in (-1.0, 1.0) for c in (-1.0, 1.0)])
+    logw = np.empty((len(hyp), int(amb.sum())))
+    for h, s in enumerate(hyp):
+        al, be = clarke(*s)
+        cd, cq = park(the, al, be)
+        ll = -0.5 * (((r[0][amb] - dV * cd) / scale[0]) ** 2 + ((r[1][amb] - dV * cq) / scale[1]) ** 2)
+        logw[h] = ll + log_ndtr(s[None, :] * i).sum(axis=1)
+    w = np.exp(logw - logw.max(axis=0))
+    w /= w.sum(axis=0)
+    out = E.copy()
+    out[amb] = w.T @ hyp
+    return out
 
 
 class DeadTime(Effect):
@@ -569,6 +649,13 @@ class DeadTime(Effect):
     key = "dead_time"
     params = ("dV",)
     signature = "voltage error following the sign of the current (dead time, device or brush drop)"
+
+    def __init__(self, signs: np.ndarray | None = None):
+        # the phase currents' expected signs of the second pass (:meth:`reshaped`), else
+        # :func:`expected_sign` of the readings
+        self.signs = signs
+        if signs is not None:
+            self.key = "dead_time[posterior sign]"
 
     def applicable(self, ctx):
         if ctx.sig.v_source != "command":
@@ -578,8 +665,18 @@ class DeadTime(Effect):
     def regressors(self, ctx):
         if ctx.sig.machine == "dc":
             return {"E": expected_sign(ctx)[:, None]}
-        ud, uq = dq_deadtime_unit(ctx)
+        ud, uq = dq_deadtime_unit(ctx, self.signs)
         return {"Ed": -ud[:, None], "Eq": -uq[:, None]}
+
+    def reshaped(self, th, ctx, resid=None) -> list:
+        """The second pass (PMSM): the same error on the phase currents' signs given the
+        period's residual as well as the reading (:func:`posterior_sign`, from the first
+        pass's ``dV`` and the residual ``resid`` of the other fitted effects); empty for
+        another machine, a second pass already, or no positive error."""
+        if ctx.sig.machine != "pmsm" or self.signs is not None or resid is None or not th[0] > 0.0 \
+                or not {"Ed", "Eq"} <= set(resid):
+            return []
+        return [DeadTime(posterior_sign(ctx, float(th[0]), resid))]
 
     def _td(self, dv, ctx):
         c = ctx.spec.converter
@@ -679,7 +776,7 @@ class ThermalResistance(Effect):
     #: grid is a decade apart); the accumulated-loss variant's from 3 T upwards
     RESHAPE_DECADES = (-0.5, -0.25, 0.0, 0.25, 0.5)
 
-    def reshaped(self, th, ctx) -> list:
+    def reshaped(self, th, ctx, resid=None) -> list:
         """The second pass of the fit (DC): the rise's shape of the plant's own network.
 
         The first pass's regressor :func:`thermal_shape` heats with the loss at the nominal
@@ -733,10 +830,29 @@ class ThermalResistance(Effect):
 
 
 class Saturation(Effect):
+    """Magnetic saturation, ``L(i) = L (1 - k i^2)`` (the module table); with ``i_sat`` (the
+    PMSM's second pass, :meth:`reshaped`) the shape of the plant's q-axis atan flux map
+    ``F(i) = Lq i_sat atan(i / i_sat)`` (:class:`drive_core.pmsm_params.SaturationParams`,
+    seed 003 eq. (2) with the saturated ``psi_q``), scaled so that ``k_sat`` stays its
+    small-current ``1/(3 i_sat^2)``:
+
+    * Ed: ``omega_e (Lq i_q - F(i_q)) / k_g``  (the cross-coupling with the saturated flux),
+    * Eq: ``-(Lq (i_q,k+1 - i_q,k) - (F(i_q,k+1) - F(i_q,k))) / (dt k_g)``  (the period's flux
+      change), ``k_g = 1/(3 i_sat^2)``.
+    """
+
     name = "saturation"
     key = "saturation"
     params = ("k_sat",)
     signature = "inductance falling with current: voltage residual ~ i^2 di/dt"
+
+    #: the second pass's fixed point: stop when the atan shape's amplitude is within this of 1
+    AMPLITUDE_TOL = 0.005
+
+    def __init__(self, i_sat: float | None = None):
+        self.i_sat = i_sat
+        if i_sat is not None:
+            self.key = f"saturation[atan, i_sat={i_sat:.3g} A]"
 
     def applicable(self, ctx):
         return ctx.sig.has_voltage
@@ -746,36 +862,97 @@ class Saturation(Effect):
         if ctx.sig.machine == "dc":
             return {"E": (-3.0 * ctx.P.L * a["i_m"] ** 2 * a["di"])[:, None]}
         Lq = ctx.P.Lq
+        if self.i_sat is not None:
+            i_s = self.i_sat
+            k_g = 1.0 / (3.0 * i_s * i_s)
+
+            def F(i):   # SaturationParams.axis_flux, on arrays
+                return Lq * i_s * np.arctan(i / i_s)
+            iq = a["i_q"]
+            dpsi = np.diff(Lq * iq - F(iq)) / ctx.sig.dt
+            dpsi = np.concatenate([dpsi, dpsi[-1:]])
+            return {"Ed": (a["we_int"] * (Lq * a["iq_m"] - F(a["iq_m"])) / k_g)[:, None],
+                    "Eq": (-dpsi / k_g)[:, None]}
         return {"Ed": (a["we_int"] * Lq * a["iq_m"] ** 3)[:, None],
                 "Eq": (-3.0 * Lq * a["iq_m"] ** 2 * a["diq"])[:, None]}
 
-    def significant(self, th, sd, ctx):
+    def reshaped(self, th, ctx, resid=None) -> list:
+        """The second pass (PMSM): the atan map's shape at the first pass's ``i_sat =
+        1/sqrt(3 k)``, iterated by :meth:`iterate`, beside the first pass's own shape; the
+        caller keeps the better on held-out data (empty: not a PMSM recording, a second pass
+        already, no positive ``k``, or an ``i_sat`` so far above the recording's currents that
+        the map is its first term)."""
+        if ctx.sig.machine != "pmsm" or self.i_sat is not None or not th[0] > 0.0:
+            return []
+        i0 = 1.0 / math.sqrt(3.0 * th[0])
+        if i0 > 100.0 * float(np.max(np.abs(ctx.a["i_q"]))):
+            return []
+        return [Saturation(), Saturation(i0)]
+
+    def iterate(self, th, ctx) -> "Saturation | None":
+        """The next shape of the second pass's fixed point, or None when it has converged.
+
+        The atan map is one parameter: the shape at ``i_g`` fitted with a free amplitude
+        ``a = k / k_g`` says the small-current secant ``i_g / sqrt(a)``; the shape is moved
+        there until ``|a - 1| <`` :data:`AMPLITUDE_TOL` (then shape and amplitude are the
+        same map). The first term alone reads a strong saturation's ``i_sat`` up to 16 %
+        high (the map's ``x^4/5`` term); a shape picked by held-out score with its amplitude
+        free, a weak one's up to 11 % low (the shape is barely determined when the recording's
+        currents stay well below ``i_sat``)."""
+        if self.i_sat is None or not th[0] > 0.0:
+            return None
+        a = float(th[0]) * 3.0 * self.i_sat ** 2
+        if abs(a - 1.0) < self.AMPLITUDE_TOL:
+            return None
+        return Saturation(self.i_sat / math.sqrt(a))
+
+    def _drop(self, th, imax: float) -> float:
+        """Secant inductance drop at ``imax`` [-]: ``k imax^2``, or the atan map's
+        ``a (1 - atan(x)/x)``, ``x = imax / i_sat``, ``a = k / k_g``."""
+        if self.i_sat is None:
+            return float(th[0]) * imax ** 2
+        x = imax / self.i_sat
+        return float(th[0]) * 3.0 * self.i_sat ** 2 * (1.0 - math.atan(x) / x) if x > 0 else 0.0
+
+    def _imax(self, ctx) -> float:
         i = ctx.a["i"] if ctx.sig.machine == "dc" else ctx.a["i_q"]
-        imax = float(np.percentile(np.abs(i), 99))
-        drop = th[0] * imax ** 2
+        return float(np.percentile(np.abs(i), 99))
+
+    def significant(self, th, sd, ctx):
+        imax = self._imax(ctx)
+        drop = self._drop(th, imax)
         return drop > 0.03, f"L falls by {100 * drop:.1f} % at {imax:.2f} A"
 
+    def i_sat_of(self, th) -> float | None:
+        """The saturation current [A] of the fit: ``1/sqrt(3 k)`` (for the second pass the
+        small-current secant of the atan shape at its amplitude)."""
+        return 1.0 / math.sqrt(3.0 * th[0]) if th[0] > 0.0 else None
+
     def parameters(self, th, sd, ctx):
-        i = ctx.a["i"] if ctx.sig.machine == "dc" else ctx.a["i_q"]
-        imax = float(np.percentile(np.abs(i), 99))
+        imax = self._imax(ctx)
         # the model-independent size: how far the secant inductance fell at the largest
         # currents of the recording (the 99th percentile)
         out = {"k_sat_per_A2": float(th[0]), "k_sat_sd": float(sd[0]),
-               "secant_L_drop": float(th[0]) * imax ** 2, "at_current_A": imax}
-        if th[0] > 0.0:
+               "secant_L_drop": self._drop(th, imax), "at_current_A": imax}
+        i_sat = self.i_sat_of(th)
+        if i_sat is not None:
             # the plant's atan flux map has the secant L (1 - i^2/(3 i_sat^2) + ...):
             # i_sat = 1/sqrt(3 k), its sd by the delta method
-            i_sat = 1.0 / math.sqrt(3.0 * th[0])
             out[f"i_sat_{'q' if ctx.sig.machine == 'pmsm' else 'a'}_A"] = i_sat
             out["i_sat_sd"] = 0.5 * i_sat * float(sd[0]) / float(th[0])
+        if self.i_sat is not None:
+            out["shape"] = "atan flux map"
+            out["i_sat_shape_A"] = self.i_sat
+            out["shape_amplitude"] = float(th[0]) * 3.0 * self.i_sat ** 2
         return out
 
     def apply(self, th, ctx, upd):
         if ctx.sig.machine != "pmsm":
             return "the DC plant has no saturation model (reported only)"
-        if not th[0] > 0.0:
+        i_sat = self.i_sat_of(th)
+        if i_sat is None:
             return "inductance rising with current: not a saturation (reported only)"
-        upd.setdefault("extras", {}).setdefault("saturation", {})["i_sat_q"] = 1.0 / math.sqrt(3.0 * th[0])
+        upd.setdefault("extras", {}).setdefault("saturation", {})["i_sat_q"] = i_sat
         return "extras.saturation (i_sat_q = 1/sqrt(3 k_sat): the atan flux map's small-current secant)"
 
 

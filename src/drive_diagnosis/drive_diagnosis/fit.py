@@ -25,6 +25,7 @@ N_BLOCKS = 8
 PENALTY = 4.0       # log-likelihood units per added parameter
 T_MIN = 2.0         # fitted amplitude in standard errors (the held-out gain is the main test)
 MAX_EFFECTS = 6
+MAX_ITERATE = 12   # refits of a fixed-point second pass (Selector._reshaped)
 
 
 @dataclass
@@ -178,16 +179,41 @@ class Selector:
             L += 0.5 * n * self.neff[e] * np.log(max(s, 1e-300))
         return L, sse
 
+    def raw_residual(self, designs: list, thetas: list) -> dict:
+        """Unfiltered residual of every equation less the designs' terms, ``y - sum Phi theta``
+        (the equation error of that model, period by period)."""
+        out = {}
+        for e, eq in self.ctx.eqs.items():
+            r = eq.y.copy()
+            for d, th in zip(designs, thetas):
+                if e in d.raw:
+                    r -= d.raw[e] @ th
+            out[e] = r
+        return out
+
     def _reshaped(self, chosen: list, d: Design, f: Fit) -> tuple[Design, Fit]:
         """Second pass of a candidate whose regressor depends on its own size (an effect with
-        ``reshaped(theta, ctx)``, the DC winding heat): rebuild the regressors from the first
+        ``reshaped(theta, ctx, resid)``: the DC winding heat, the PMSM dead time's signs and
+        saturation's atan shape): rebuild the regressors from the first
         fit, refit each with the same other designs, and keep the refit with the best
-        held-out score in place of the first pass."""
+        held-out score in place of the first pass. The effect also gets ``resid``, the
+        unfiltered residual of the others (:meth:`raw_residual`; the PMSM dead time's signs)."""
         rs = getattr(d.effect, "reshaped", None)
         best = None
-        for e2 in (rs(f.theta[-1], self.ctx) if rs is not None else []):
+        resid = self.raw_residual(f.designs[:-1], f.theta[:-1]) if rs is not None else None
+        for e2 in (rs(f.theta[-1], self.ctx, resid=resid) if rs is not None else []):
             d2 = design(e2, self.ctx)
             f2 = self.fit(chosen + [d2])
+            # a second pass that is a fixed point (``iterate``: the PMSM saturation's atan
+            # shape) is refitted until it has converged
+            for _ in range(MAX_ITERATE):
+                nxt = getattr(e2, "iterate", None)
+                e3 = nxt(f2.theta[-1], self.ctx) if nxt is not None else None
+                if e3 is None:
+                    break
+                e2 = e3
+                d2 = design(e2, self.ctx)
+                f2 = self.fit(chosen + [d2])
             if best is None or f2.score_held < best[1].score_held:
                 best = (d2, f2)
         return best or (d, f)
