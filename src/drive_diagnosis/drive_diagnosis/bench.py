@@ -45,7 +45,7 @@ EFFECTS = {
              "back_emf_error", "dead_time", "current_sensor_offset", "current_sensor_gain",
              "thermal_resistance", "saturation"],
     "induction": ["deep_bar", "thermal_resistance", "coulomb_friction", "viscous_friction", "inertia_error",
-                  "dead_time", "current_sensor_offset"],
+                  "dead_time", "current_sensor_offset", "current_sensor_gain"],
 }
 NEEDS_VOLTAGE = {"dead_time", "thermal_resistance", "current_sensor_gain", "flux_harmonics", "saturation",
                  "deep_bar"}

@@ -22,6 +22,11 @@ deep_bar               Rr (and Llr) following the slip frequency        share_R 
 thermal_resistance     Rs and Rr growing with the accumulated losses    dRs_end, dRr_end -> stator and
                        (first-order network driven by |i_s|^2, tau on    rotor temperature rise
                        a grid): Ed/Eq: i theta_T; rotor: sensitivity
+                       to the rotor temperature (Rr_T and the ladder)
+current_sensor_gain    sensitivity to the current the model takes,      c = 1 - 1/g -> gain g
+                       i = (1 - c) i_meas: Ed/Eq ``-(Rs i + dpsi_s/dt)``
+                       (= the refinement's uniform impedance scale),
+                       M ``+2 T_e`` (the torque is quadratic in i)
 =====================  ===============================================  ===============================
 """
 
@@ -31,7 +36,7 @@ import math
 
 import numpy as np
 
-from .effects import Coulomb, DeadTime, Effect, Inertia, SensorOffset, Viscous, thermal_shape
+from .effects import Coulomb, DeadTime, Effect, Inertia, SensorGain, SensorOffset, Viscous, thermal_shape
 from .equations import Context, _mid
 from .im_equations import IMVariation, ladder_arrays
 
@@ -211,7 +216,24 @@ def rotor_loss_shape(ctx: Context, tau: float) -> np.ndarray:
 class IMThermal(Effect):
     """Stator and rotor resistance drifting with temperature, each through a first-order
     network driven by its own copper loss (stator ``|i_s|^2``, rotor ``Rr |i_r|^2`` of the
-    reconstructed rotor current; tau on a grid, or the accumulated loss)."""
+    reconstructed rotor current; tau on a grid, or the accumulated loss).
+
+    The rotor's drift is a rotor *temperature* (:class:`~drive_diagnosis.im_equations.IMVariation`
+    ``dT_r = dRr_end x_r(t) / (alpha_r Rr)``), not an added resistance: with a deep bar the
+    resistivity ``k_T`` scales the bar ladder as in the plant (seed 000 §III.B,
+    ``Rr = Rr_T [(1 - share_R) + share_R R_lad(f, k_T) / (k_T R_lad(0))]``, the skin effect at
+    ``f / k_T``), so the hot bar adds about ``1/k_T`` of the cold bar's rise. About the nominal
+    model (no deep bar) the two are the same; the Gauss-Newton pass about a fitted deep bar
+    (:func:`relinearise`) is where it matters: with an added ``dRr`` the bench's deep bar
+    beside a 62 K rotor heating came out share_R 0.489 for 0.569, with the temperature 0.567.
+
+    Shapes: on the bench's recordings the plant's own two-node network (``C_r = 0.4 C_s``,
+    coupled through ``G_sr``) gives no better sizes than the first-order shapes: with the true
+    temperature trajectories as the regressors' shapes the stator rise moved by < 1 % and the
+    rotor's by 2-3 % (and the held-out score was no better than ``tau = 3 T``'s), so there is
+    no second pass with the network (unlike the DC winding,
+    :meth:`drive_diagnosis.effects.ThermalResistance.reshaped`).
+    """
 
     name = "thermal_resistance"
 
@@ -230,12 +252,14 @@ class IMThermal(Effect):
         xr = rotor_loss_shape(ctx, self.tau)
         im = ctx.a["im"]
         e = 0.05 * ctx.P.Rr
-        cols = [_stator_R(ctx, _mid(x)), _neg(im.jacobian(IMVariation(dRr=e * xr), e))]
+        k = 1.0 / (im.alpha_r * ctx.P.Rr)       # rotor temperature per ohm of Rr [K/ohm]
+        cols = [_stator_R(ctx, _mid(x)), _neg(im.jacobian(IMVariation(dT_r=k * e * xr), e))]
         return _stack(cols, ctx)
 
     def variation(self, th, ctx) -> IMVariation:
+        im = ctx.a["im"]
         return IMVariation(dRs=float(th[0]) * _mid(thermal_shape(ctx, self.tau)),
-                           dRr=float(th[1]) * rotor_loss_shape(ctx, self.tau))
+                           dT_r=float(th[1]) / (im.alpha_r * ctx.P.Rr) * rotor_loss_shape(ctx, self.tau))
 
     def _rises(self, th, ctx):
         im = ctx.a["im"]
@@ -254,38 +278,139 @@ class IMThermal(Effect):
                 "tau_s": self.tau}
 
 
+class IMSensorGain(SensorGain):
+    """Current-sensor gain on the induction machine: ``i_meas = g i`` on all three sensors.
+
+    The regressor is the residuals' sensitivity to the current the model takes,
+    ``i = (1 - c) i_meas`` (``c = 1 - 1/g``, the DC/PMSM parameter), through the same flux
+    observer (a secant at ``c = 0.02``). Physics (:mod:`drive_diagnosis.im_equations`,
+    "Current the model takes"): ``psi_r``, ``psi_s`` are linear in the current, so in the
+    stator equation a gain is every impedance scaled by ``1/g`` -- exactly the direction of
+    the refinement's uniform change of ``Rs``, ``Lls = Llr``, ``Lm``, ``Rr``; the torque
+    ``T_e = 3/2 p (Lm/Lr) psi_r x i_s`` is of degree 2 in the current but 1 in the
+    impedances, so a uniform impedance scale ``s`` moves ``M`` by ``s T_e`` and the gain by
+    ``2 c T_e``. After the refinement has taken the impedances from the voltages, what is
+    left in the motion proportional to ``T_e`` is the gain: the IM's counterpart of the
+    DC/PMSM ratio of the back-EMF constant seen in the voltage to the torque constant seen in
+    the motion. ``T_e`` is not collinear with ``J domega/dt`` because the load torque is
+    recorded. Voltages are needed: without them a gain is a torque-constant (``Lm``) error,
+    which the mechanical path's refinement takes.
+
+    Sized by :func:`relinearise` (re-weighted Gauss-Newton passes, the inertia refined
+    beside it: :meth:`nuisance`). Forced into the model of bench recordings without a gain it
+    reads within +-0.1 % (sd 0.13-0.28 %; clean, friction, deep bar, offset), so the tolerance
+    is the DC/PMSM one (``GAIN_TOLERANCE``); beside a dead time of 1.5-3 us it reads +0.5 to
+    +4 %, which the held-out selection rejects in most recordings (docs/diagnosis.md,
+    "Current-sensor gain on the induction machine"). A selectable variant with the inertia
+    as its second parameter was tried: its held-out gain then came from the inertia and it
+    named a gain in a dead-time recording; the inertia is a sizing nuisance only.
+    """
+
+    signature = ("every impedance of the T circuit seen 1/g in the voltages (the refinement's "
+                 "uniform scale), the torque seen through the current off by g: i_meas = g i")
+    key = "current_sensor_gain"
+    params = ("c",)
+    EPS = 0.02          # the secant's step in c
+
+    def applicable(self, ctx):
+        return ctx.sig.has_voltage and "Ed" in ctx.eqs
+
+    def regressors(self, ctx):
+        im = ctx.a["im"]
+        # about a relinearised model with its own c_1 (relinearise): the step that makes the
+        # model's current (1 - c_1 - EPS) i_meas, so that c stays additive
+        c1 = im.offset.c_i if im.offset is not None else 0.0
+        step = self.EPS / (1.0 - c1)
+        return _stack([_neg(im.jacobian(IMVariation(c_i=step), self.EPS))], ctx)
+
+    def nuisance(self) -> list[Effect]:
+        """Refined beside the gain when it is sized (:func:`relinearise`), if not selected:
+        the inertia. ``J domega/dt`` is most of ``T_e`` in the accelerations, so an inertia
+        error below its tolerance moves the gain: a 1.8 % one took a gain of 1.83 % to 2.77 %
+        (bench seed 7, hard sizes, case 0; 1.89 % with the inertia refined)."""
+        return [Inertia()]
+
+    def variation(self, th, ctx) -> IMVariation:
+        """The model change the fitted ``c`` stands for (Gauss-Newton pass: the torque's
+        ``1 - (1 - c)^2`` is not linear in ``c``)."""
+        return IMVariation(c_i=float(th[0]))
+
+    def apply(self, th, ctx, upd):
+        """``sensors.current_gain`` times ``g``. The refinement fitted beside the gain has
+        the impedances of the true current (the model took ``(1 - c) i_meas``), so the
+        machine file keeps them; the diagnosis against it divides the measured current by
+        its gain."""
+        g = 1.0 / (1.0 - float(th[0]))
+        upd["sensors"]["current_gain"] = upd["sensors"].get("current_gain", 1.0) * g
+        return "sensors.current_gain"
+
+
 def candidates_im(ctx: Context) -> list[Effect]:
     """Every applicable IM candidate: the library's mechanical, dead-time and offset effects
-    plus the deep bar and the thermal drift."""
+    plus the deep bar, the thermal drift and the current-sensor gain."""
     T = max(ctx.sig.t[-1], 1e-3)
     out: list[Effect] = [DeepBar("R"), DeepBar("RL"), Inertia(), Viscous(), Coulomb(), Coulomb(5.0),
-                         Coulomb(15.0), DeadTime(), SensorOffset()]
+                         Coulomb(15.0), DeadTime(), SensorOffset(), IMSensorGain()]
     out += [IMThermal(tau) for tau in (0.3 * T, 3 * T, float("inf"))]
     return [e for e in out if e.applicable(ctx) and e.regressors(ctx)]
 
 
-def relinearise(sel, fit, ctx: Context, passes: int = 1):
+def _reweight(sel, ctx: Context, resid: dict) -> None:
+    """Equation weights ``1/rms`` of the fitted model's residual (all used samples), for the
+    Gauss-Newton refit: the selection's weights come from the refined nominal residual, in
+    which the effects' own errors set each equation's scale."""
+    for e in sel.eq_names:
+        m = ctx.eqs[e].mask & sel.stride[e]
+        r = resid[e][m]
+        if len(r):
+            sel.w[e] = 1.0 / max(float(np.sqrt(np.mean(r ** 2))), 1e-12)
+
+
+def relinearise(sel, fit, ctx: Context, passes: int = 6, rtol: float = 0.05):
     """Gauss-Newton pass(es) for the IM's rotor-side effects: the sensitivities are taken
     again about the fitted model (nominal + refinement + deep bar + thermal drift at their
     fitted values) and the same designs refitted on all samples, the IM effects' parameters
     as increments, the library's linear ones as they are. Returns the corrected
-    ``(theta, sd)`` per design of ``fit``; the context is restored to the nominal model.
+    ``(theta, sd)`` per design of ``fit`` (with the nuisance designs it appended to
+    ``fit.designs``); the context is restored to the nominal model.
 
     Why: the regressors are secants about the nominal model; with two rotor-side effects (a
     deep bar and a rotor heating) each changes the other's sensitivity, and the second one's
-    size came out up to 25 % off.
+    size came out up to 25 % off. A current-sensor gain changes every sensitivity (the model's
+    current is ``(1 - c) i_meas``) and its only evidence apart from the refinement is in the
+    motion, whose selection weight was set by the gain's own torque error: so each pass
+    re-weights the equations by the fitted model's residual (:func:`_reweight`), and passes
+    repeat (at most ``passes``) until every increment of an IM effect is below ``rtol`` of
+    its standard error. Bench seed 5, case 1 (gain 1.0858): 1.101 after one pass at the
+    selection's weights, 1.0858 re-weighted with the inertia refined beside it.
     """
     from .fit import design
     im = ctx.a["im"]
+    # an effect's nuisance parameters (IMSensorGain: the inertia) join the refit when not
+    # selected: appended to ``fit.designs`` (fitted from zero; the caller applies them as it
+    # applies the others, as refinements within their tolerance)
+    fit.designs, fit.theta, fit.sd = list(fit.designs), list(fit.theta), list(fit.sd)
+    names = {d.effect.name for d in fit.designs}
+    for d in list(fit.designs):
+        for eff in (d.effect.nuisance() if hasattr(d.effect, "nuisance") else []):
+            if eff.name not in names and eff.applicable(ctx):
+                dn = design(eff, ctx)
+                fit.designs.append(dn)
+                fit.theta.append(np.zeros(dn.k))
+                fit.sd.append(np.full(dn.k, np.inf))
+                names.add(eff.name)
     nonlin = [hasattr(d.effect, "variation") for d in fit.designs]
     if not any(nonlin) or "Eq" not in ctx.eqs:
         return list(fit.theta), list(fit.sd)
     theta = [np.array(t, float) for t in fit.theta]
     sd = list(fit.sd)
     saved = {e: (eq.y, eq.yf) for e, eq in ctx.eqs.items()}
+    w_saved = dict(sel.w)
     T_e0 = im.nominal_base["T_e"]
+    resid = fit.resid
     try:
         for _ in range(passes):
+            _reweight(sel, ctx, resid)
             off = IMVariation()
             for d, th, nl in zip(fit.designs, theta, nonlin):
                 if nl:
@@ -304,7 +429,12 @@ def relinearise(sel, fit, ctx: Context, passes: int = 1):
             f2 = sel.fit(designs, mask=np.ones(ctx.sig.n, bool))
             theta = [th + dth if nl else dth for th, dth, nl in zip(theta, f2.theta, nonlin)]
             sd = list(f2.sd)
+            resid = f2.resid
+            if all(np.all(np.abs(dth) <= rtol * np.asarray(s_)) for dth, s_, nl
+                   in zip(f2.theta, f2.sd, nonlin) if nl):
+                break
     finally:
+        sel.w.update(w_saved)
         im.relinearise_at(None)
         for e, (y, yf) in saved.items():
             ctx.eqs[e].y, ctx.eqs[e].yf = y, yf

@@ -43,8 +43,23 @@ observer), so the fit stays linear least squares like the DC and PMSM paths.
     mechanical (sample k, N m): y_M = T_e(k) - B omega - T_c sg - T_L - J domega/dt;
     zero sequence (A): y_Z = (i_a + i_b + i_c)/3.
 
+Where the voltages are the commands through the nominal inverter and the stator current is
+zero (below 2 % of rated: the converter off after a protection trip, the plant's open
+stator) the terminal voltage is the decaying rotor flux's back EMF, not the zero command, so
+``Ed``/``Eq`` are not used there (nor for the filters' settling either side); ``M`` is.
+
 The slip frequency (deep bar) is the plant's: ``omega_slip = Rr (Lm/Lr) (psi_r x i_s) /
 |psi_r|^2`` at ``t_k`` with the previous period's ``Rr``, held below ``|psi_r| = 1 mV s``.
+
+**Current the model takes.** The stator current in all of the above is the measured one
+divided by the nominal model's current-sensor gain (``sensors.current_gain``, 1 in the
+machine files), times ``1 - c_i`` for a current-sensor gain effect (:class:`IMVariation`,
+``c_i = 1 - 1/g``). With ``i_meas = g i`` the stator equation on the measured current is that
+of every impedance (``Rs``, ``Lls``, ``Llr``, ``Lm``, ``Rr``) scaled by ``1/g`` (``psi_r`` and
+``psi_s`` are linear in the current at fixed impedances and homogeneous of degree 1 in the
+impedances at fixed current, ``Rr/Lr`` unchanged), while the torque ``T_e`` is of degree 2 in
+the current and 1 in the impedances: the refinement's uniform direction in the voltages, a
+different multiple in the motion (:class:`drive_diagnosis.im_effects.IMSensorGain`).
 """
 
 from __future__ import annotations
@@ -159,14 +174,22 @@ class IMVariation:
     dLm: float = 0.0        # [H]
     sR: float | None = None  # deep-bar shares replacing the nominal ones (None: nominal)
     sL: float | None = None
+    c_i: float = 0.0        # [-] current-sensor gain g: the model takes i = (1 - c_i) i_meas, c_i = 1 - 1/g
+    #: [K] rotor temperature change, per sample or scalar: the DC rotor resistance
+    #: ``Rr_T = Rr (1 + alpha_r (theta_r - T_ref))`` and the bar ladder's resistivity ``k_T``
+    #: (the deep bar's frequency scale ``f / k_T``) follow it, as in the plant
+    dT_r: object = 0.0
 
     def __add__(self, other: "IMVariation") -> "IMVariation":
-        """Both changes together (shares: ``other``'s where it sets them)."""
+        """Both changes together (shares: ``other``'s where it sets them; current scales
+        multiply: ``1 - c = (1 - c_1)(1 - c_2)``)."""
         return IMVariation(dRs=self.dRs + other.dRs, dRr=self.dRr + other.dRr,
                            dLlr=self.dLlr + other.dLlr, dLls=self.dLls + other.dLls,
                            dLm=self.dLm + other.dLm,
                            sR=other.sR if other.sR is not None else self.sR,
-                           sL=other.sL if other.sL is not None else self.sL)
+                           sL=other.sL if other.sL is not None else self.sL,
+                           c_i=1.0 - (1.0 - self.c_i) * (1.0 - other.c_i),
+                           dT_r=self.dT_r + other.dT_r)
 
 
 @dataclass
@@ -208,6 +231,9 @@ class IMModel:
         self.nom: IMNominal = model.extras if isinstance(model.extras, IMNominal) else IMNominal()
         self.h = sig.dt
         self.w_e = self.P.p * w_int
+        g = float(getattr(model.spec.sensors, "current_gain", 1.0) or 1.0)
+        #: the nominal model's current-sensor gain: the model takes ``i_meas / g_nom``
+        self.g_nom = g
         self.R_lad, self.L_lad, self.R0, self.L0 = ladder_arrays()
         from drive_core.im_params import ALPHA_ALUMINIUM, ALPHA_COPPER
         tp = self.nom.thermal_params
@@ -291,17 +317,19 @@ class IMModel:
         nom = self.nom
         one = np.ones(n)
         Lm = P.Lm + var.dLm
-        kt = 1.0 + self.alpha_r * (self.T_r - P.T_ref)
+        kt = 1.0 + self.alpha_r * (self.T_r + var.dT_r - P.T_ref)
         Rr_T = P.Rr * kt
         sR = nom.share_R if var.sR is None else var.sR
         sL = nom.share_L if var.sL is None else var.sL
         deep = bool(nom.deep_bar or var.sR is not None or var.sL is not None)
+        k_i = (1.0 - var.c_i) / self.g_nom       # the current the model takes per measured ampere
+        i_al, i_be = (sig.i_alpha, sig.i_beta) if k_i == 1.0 else (k_i * sig.i_alpha, k_i * sig.i_beta)
         pa, pb, Rr, Llr, fs = rotor_flux_observer(
-            sig.i_alpha, sig.i_beta, self.w_e, Rr_T, kt, P.Llr, Lm, sR, sL, deep,
+            i_al, i_be, self.w_e, Rr_T, kt, P.Llr, Lm, sR, sL, deep,
             self.R_lad, self.L_lad, self.R0, self.L0, np.asarray(var.dRr * one, float),
             np.asarray(var.dLlr * one, float), self.psi0[0], self.psi0[1], h)
         psi = pa + 1j * pb
-        i = sig.i_alpha + 1j * sig.i_beta
+        i = i_al + 1j * i_be
         Lr = Lm + Llr
         Ls = P.Lls + var.dLls + Lm
         sLs = Ls - Lm * Lm / Lr
@@ -357,9 +385,10 @@ def build_im(sig: DriveSignals, model: NominalModel) -> Context:
     i = sig.i_alpha + 1j * sig.i_beta
     idq = i * rot_k
     sig.i_d, sig.i_q = idq.real, idq.imag
-    i_mid = 0.5 * (i + np.concatenate([i[1:], i[-1:]]))
+    # the stator-side regressors in the current the model takes (measured / nominal gain)
+    i_mid = 0.5 * (i + np.concatenate([i[1:], i[-1:]])) / im.g_nom
     idq_m = i_mid * np.exp(-1j * im.frame)
-    di = np.concatenate([np.diff(i), [0.0]]) / dt
+    di = np.concatenate([np.diff(i), [0.0]]) / (dt * im.g_nom)
     didq = di * np.exp(-1j * im.frame)
     the_mid = im.frame            # used by the dq image of the dead-time error
     w_psi = lowpass(_diff(np.unwrap(im.frame_k), dt), min(200.0, 0.1 / dt), dt)
@@ -388,8 +417,17 @@ def build_im(sig: DriveSignals, model: NominalModel) -> Context:
     ctx.eqs["M"] = Equation("M", y_m, "N m", "theta_m", 2, P.J, "dJ", valid & ~moving, f_m)
     if sig.has_voltage:
         sLs = float(np.median(b["sLs"]))
-        ctx.eqs["Ed"] = Equation("Ed", b["Ed"], "V", "id", 1, sLs, None, valid.copy(), f_e)
-        ctx.eqs["Eq"] = Equation("Eq", b["Eq"], "V", "iq", 1, sLs, None, valid.copy(), f_e)
+        # no stator current with the flux still there: the converter is off (a protection
+        # trip, the open stator of the plant): the terminal voltage is the decaying rotor
+        # flux's back EMF, not the (zero) command the voltages are taken from, so the stator
+        # equation does not hold there (its residual would be the whole EMF, and a thermal
+        # drift fitted to it came out 20 % high); recorded terminal voltages are that EMF
+        I_r = model.spec.rated.I or 1.0
+        off = np.zeros(n, bool)
+        if sig.v_source == "command":
+            off = _dilate(np.hypot(sig.i_alpha, sig.i_beta) < 0.02 * I_r, edge)
+        ctx.eqs["Ed"] = Equation("Ed", b["Ed"], "V", "id", 1, sLs, None, valid & ~off, f_e)
+        ctx.eqs["Eq"] = Equation("Eq", b["Eq"], "V", "iq", 1, sLs, None, valid & ~off, f_e)
     if sig.has_voltage and sig.i_abc is not None:
         # the currents whose signs the converter's error follows, as on the PMSM path: the
         # phase currents about a common sensor offset (the median zero sequence: the true
