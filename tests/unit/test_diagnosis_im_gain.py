@@ -99,7 +99,9 @@ def test_detuning_alone_names_nothing(plain_im):
 
 def test_updated_model_with_the_gain_finds_nothing_missing(plain_im):
     """The machine file the diagnosis writes (``sensors.current_gain``, impedances refined on
-    the true current): the diagnosis against it divides the measured current by that gain."""
+    the true current): against it the measured current passes the nominal sensor calibration
+    (``signals.prepare`` divides the reading by ``current_gain``; tested in
+    tests/unit/test_diagnosis_calibration.py), and nothing is missing."""
     spec, sig = plain_im
     gain = 1.015
     measured = _measured(sig, gain)
@@ -113,7 +115,7 @@ def test_updated_model_with_the_gain_finds_nothing_missing(plain_im):
     updated = dataclasses.replace(
         spec, parameters=spec.parameters.replace(**{k: P[k] for k in ("Rs", "Rr", "Lls", "Llr", "Lm", "J")}),
         sensors=spec.sensors.replace(current_gain=g))
-    again, _, _ = _diagnose(measured, updated)
+    again, _, _ = _diagnose(_measured(sig, gain / g), updated)   # the calibrated reading
     assert again == {}
 
 

@@ -255,6 +255,11 @@ class BackEMF(Effect):
             ke, kt = self._nominal(ctx)
             g = (ke + th[0]) / (kt + th[1])
             upd["sensors"]["current_gain"] = upd["sensors"].get("current_gain", 1.0) * g
+            # the refinement's impedances are those seen through the sensor (R / g): the plant's
+            # winding has g times them
+            for k in ("R", "L", "Ld", "Lq"):
+                if k in P:
+                    P[k] = P[k] * g
             if self._dc:
                 P["Ke"] = P["Kt"] = P["Ke"] + th[0]
                 return "Ke = Kt from the back-EMF, sensors.current_gain from their ratio"

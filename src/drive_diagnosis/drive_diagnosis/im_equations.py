@@ -52,8 +52,8 @@ The slip frequency (deep bar) is the plant's: ``omega_slip = Rr (Lm/Lr) (psi_r x
 |psi_r|^2`` at ``t_k`` with the previous period's ``Rr``, held below ``|psi_r| = 1 mV s``.
 
 **Current the model takes.** The stator current in all of the above is the measured one
-divided by the nominal model's current-sensor gain (``sensors.current_gain``, 1 in the
-machine files), times ``1 - c_i`` for a current-sensor gain effect (:class:`IMVariation`,
+through the nominal model's sensor calibration (``(reading - current_offset) /
+current_gain``, :func:`drive_diagnosis.signals.prepare`; 1 and 0 in the machine files), times ``1 - c_i`` for a current-sensor gain effect (:class:`IMVariation`,
 ``c_i = 1 - 1/g``). With ``i_meas = g i`` the stator equation on the measured current is that
 of every impedance (``Rs``, ``Lls``, ``Llr``, ``Lm``, ``Rr``) scaled by ``1/g`` (``psi_r`` and
 ``psi_s`` are linear in the current at fixed impedances and homogeneous of degree 1 in the
@@ -231,9 +231,6 @@ class IMModel:
         self.nom: IMNominal = model.extras if isinstance(model.extras, IMNominal) else IMNominal()
         self.h = sig.dt
         self.w_e = self.P.p * w_int
-        g = float(getattr(model.spec.sensors, "current_gain", 1.0) or 1.0)
-        #: the nominal model's current-sensor gain: the model takes ``i_meas / g_nom``
-        self.g_nom = g
         self.R_lad, self.L_lad, self.R0, self.L0 = ladder_arrays()
         from drive_core.im_params import ALPHA_ALUMINIUM, ALPHA_COPPER
         tp = self.nom.thermal_params
@@ -322,7 +319,7 @@ class IMModel:
         sR = nom.share_R if var.sR is None else var.sR
         sL = nom.share_L if var.sL is None else var.sL
         deep = bool(nom.deep_bar or var.sR is not None or var.sL is not None)
-        k_i = (1.0 - var.c_i) / self.g_nom       # the current the model takes per measured ampere
+        k_i = 1.0 - var.c_i       # the current the model takes per (calibrated) measured ampere
         i_al, i_be = (sig.i_alpha, sig.i_beta) if k_i == 1.0 else (k_i * sig.i_alpha, k_i * sig.i_beta)
         pa, pb, Rr, Llr, fs = rotor_flux_observer(
             i_al, i_be, self.w_e, Rr_T, kt, P.Llr, Lm, sR, sL, deep,
@@ -385,10 +382,9 @@ def build_im(sig: DriveSignals, model: NominalModel) -> Context:
     i = sig.i_alpha + 1j * sig.i_beta
     idq = i * rot_k
     sig.i_d, sig.i_q = idq.real, idq.imag
-    # the stator-side regressors in the current the model takes (measured / nominal gain)
-    i_mid = 0.5 * (i + np.concatenate([i[1:], i[-1:]])) / im.g_nom
+    i_mid = 0.5 * (i + np.concatenate([i[1:], i[-1:]]))
     idq_m = i_mid * np.exp(-1j * im.frame)
-    di = np.concatenate([np.diff(i), [0.0]]) / (dt * im.g_nom)
+    di = np.concatenate([np.diff(i), [0.0]]) / dt
     didq = di * np.exp(-1j * im.frame)
     the_mid = im.frame            # used by the dq image of the dead-time error
     w_psi = lowpass(_diff(np.unwrap(im.frame_k), dt), min(200.0, 0.1 / dt), dt)

@@ -321,6 +321,19 @@ def clarke(a, b, c):
     return alpha, beta
 
 
+def _current(name: str, col, t, notes: list, spec, offset: bool = True) -> np.ndarray:
+    """A current sensor's reading on the grid, through the nominal model's sensor calibration:
+    the plant's ADC reads ``gain i + offset`` (:mod:`drive_plant.sensors`), so the current the
+    model takes is ``(reading - offset) / gain`` (``sensors.current_gain``, ``current_offset``;
+    1 and 0 in the machine files, other values in an updated model that carries a fitted
+    sensor error). ``offset=False`` for dq columns, where a phase offset has no fixed image."""
+    sn = spec.sensors
+    x = _on_grid(name, col, t, notes)
+    if offset:
+        x = x - sn.current_offset
+    return x / sn.current_gain
+
+
 def _prepare_im(rec, spec, sig: DriveSignals, t, n: int, notes: list, where: str, ia) -> None:
     """Induction machine: stationary-frame stator current and voltage (seed 000's rig).
 
@@ -333,8 +346,8 @@ def _prepare_im(rec, spec, sig: DriveSignals, t, n: int, notes: list, where: str
     if ib is None or ic is None:
         raise RigError(f"{where}: missing signal: phase currents ib and ic (an induction-machine "
                        f"recording needs all three)")
-    iabc = np.stack([_on_grid("ia", ia, t, notes), _on_grid("ib", ib, t, notes),
-                     _on_grid("ic", ic, t, notes)], axis=1)
+    iabc = np.stack([_current("ia", ia, t, notes, spec), _current("ib", ib, t, notes, spec),
+                     _current("ic", ic, t, notes, spec)], axis=1)
     sig.i_abc = iabc
     sig.i_alpha, sig.i_beta = clarke(iabc[:, 0], iabc[:, 1], iabc[:, 2])
     refs = [_col(rec, c) for c in ("va_ref", "vb_ref", "vc_ref")]
@@ -407,7 +420,7 @@ def prepare(rec, model: NominalModel) -> DriveSignals:
         if c is not None:
             setattr(sig, attr, _on_grid(col, c, t, notes, slow=True))
     if kind == "dc":
-        sig.i_a = _on_grid("ia", ia, t, notes)
+        sig.i_a = _current("ia", ia, t, notes, spec)
         ref = _col(rec, "va_ref")
         app = _col(rec, "va")
         if ref is not None:
@@ -424,14 +437,17 @@ def prepare(rec, model: NominalModel) -> DriveSignals:
         _prepare_im(rec, spec, sig, t, n, notes, where, ia)
     else:
         p = spec.parameters.p
-        the = p * theta
+        # the encoder reads below the true angle by half a count on average: the currents and
+        # the voltages are turned at the same (corrected) angle
+        half = math.pi / spec.sensors.encoder_cpr
+        the = p * (theta + half)
         if ia is not None:
             ib, ic = _col(rec, "ib"), _col(rec, "ic")
             if ib is None or ic is None:
                 raise RigError(f"{where}: missing signal: phase currents ib and ic (a PMSM recording "
                                f"needs all three, or id/iq columns)")
-            iabc = np.stack([_on_grid("ia", ia, t, notes), _on_grid("ib", ib, t, notes),
-                             _on_grid("ic", ic, t, notes)], axis=1)
+            iabc = np.stack([_current("ia", ia, t, notes, spec), _current("ib", ib, t, notes, spec),
+                             _current("ic", ic, t, notes, spec)], axis=1)
             sig.i_abc = iabc
             al, be = clarke(iabc[:, 0], iabc[:, 1], iabc[:, 2])
             sig.i_d, sig.i_q = park(the, al, be)
@@ -439,12 +455,10 @@ def prepare(rec, model: NominalModel) -> DriveSignals:
             idc = _col(rec, "id")
             if idc is None:
                 raise RigError(f"{where}: missing signal: id (with iq)")
-            sig.i_d = _on_grid("id", idc, t, notes)
-            sig.i_q = _on_grid("iq", _col(rec, "iq"), t, notes)
+            sig.i_d = _current("id", idc, t, notes, spec, offset=False)
+            sig.i_q = _current("iq", _col(rec, "iq"), t, notes, spec, offset=False)
         refs = [_col(rec, c) for c in ("va_ref", "vb_ref", "vc_ref")]
         apps = [_col(rec, c) for c in ("va", "vb", "vc")]
-        # the encoder reads below the true angle by half a count on average
-        half = math.pi / spec.sensors.encoder_cpr
         the_mid = p * (0.5 * (theta + np.concatenate([theta[1:], theta[-1:] + omega[-1:] * dt])) + half)
         if all(r is not None for r in refs):
             from drive_plant.im_plant import ThreePhaseInverter
