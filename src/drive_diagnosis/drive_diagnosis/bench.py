@@ -495,12 +495,17 @@ def _rig() -> list[str]:
 
 def run_bench(n: int = 10, seed: int = 1, out: str | Path | None = None, machines=("dc", "pmsm"),
               baseline: bool = True, dev: int = 8, progress=print, sizes: str = "normal",
-              effect: str | None = None) -> dict:
+              effect: str | None = None, rerun: bool = False) -> dict:
     """Generate ``n`` cases, diagnose each in a separate process, score; returns the summary.
+
+    ``rerun``: diagnose with ``rig diagnose --rerun`` (the experiment re-run with the nominal
+    and the updated model, :mod:`drive_diagnosis.reproduce`) and record each case's
+    reproduction ratios (``reproduction`` per case, medians in ``reproduction``).
 
     ``effect``: keep only drawn cases that hide this effect (the benchmark's draw conditioned
     on it, alone or with a second effect); the baseline's development cases stay unconditioned.
     """
+    from .reproduce import ratios as _reproduction_ratios
     if effect is not None:
         known = sorted({e for m in machines for e in EFFECTS.get(m, [])})
         if effect not in known:
@@ -530,9 +535,13 @@ def run_bench(n: int = 10, seed: int = 1, out: str | Path | None = None, machine
         js = out / "diagnoses" / f"case{c['index']:03d}.json"
         js.parent.mkdir(exist_ok=True)
         t1 = time.monotonic()
-        r = subprocess.run(_rig() + ["diagnose", c["bag"], "--json", str(js)], capture_output=True, text=True)
+        js.unlink(missing_ok=True)
+        r = subprocess.run(_rig() + ["diagnose", c["bag"], "--json", str(js)] + (["--rerun"] if rerun else []),
+                           capture_output=True, text=True)
         walls.append(time.monotonic() - t1)
-        c["diagnosis"] = json.loads(js.read_text()) if r.returncode == 0 and js.exists() else \
+        # with --rerun, exit 2 and a JSON: diagnosed, the re-run refused (in the JSON's reproduction)
+        ok = r.returncode == 0 or (rerun and r.returncode == 2)
+        c["diagnosis"] = json.loads(js.read_text()) if ok and js.exists() else \
             {"effects": [], "error": r.stderr.strip()[-500:]}
         names = [e["name"] for e in c["diagnosis"].get("effects", [])]
         progress(f"case {c['index']}: hidden {c['hidden']} -> named {names} ({walls[-1]:.1f} s)")
@@ -551,7 +560,12 @@ def run_bench(n: int = 10, seed: int = 1, out: str | Path | None = None, machine
                "cases": [{k: c.get(k) for k in ("index", "kind", "hidden", "voltages", "sizes")} |
                          {"named": [e["name"] for e in c["diagnosis"].get("effects", [])],
                           "baseline": [e["name"] for e in (c.get("baseline") or {}).get("effects", [])]}
+                         | ({"reproduction": _reproduction_ratios(c["diagnosis"])} if rerun else {})
                          for c in cases]}
+    if rerun:
+        rr = {k: [x["reproduction"][k] for x in summary["cases"]
+                  if (x["reproduction"] or {}).get(k) is not None] for k in ("torque_current", "theta_m")}
+        summary["reproduction"] = {f"{k}_ratio_median": float(np.median(v)) if v else None for k, v in rr.items()}
     (out / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
     md = [f"# rig diagnose-bench --n {n} --seed {seed} --sizes {sizes}"
           + (f" --effect {effect}" if effect else ""), "",
@@ -564,6 +578,10 @@ def run_bench(n: int = 10, seed: int = 1, out: str | Path | None = None, machine
                                          ("_effects_alone", "the named effects alone (updated model without "
                                                             "them -> updated), in band"))),
           f"Wall time per diagnosis (2 s recording, separate process): median {np.median(walls):.1f} s", ""]
+    if rerun:
+        md[-1:-1] = [f"Re-run of each experiment (rig diagnose --rerun), rms to the recording nominal / updated "
+                     f"model, median: torque current x{_fmt(summary['reproduction']['torque_current_ratio_median'])}, "
+                     f"angle x{_fmt(summary['reproduction']['theta_m_ratio_median'])}"]
     md.append("| case | machine | voltages | hidden | rig diagnose | PySINDy |")
     md.append("|---|---|---|---|---|---|")
     for c in summary["cases"]:

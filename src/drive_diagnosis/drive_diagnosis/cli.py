@@ -1,6 +1,6 @@
 """Command-line shells of the diagnosis (hosted by ``rig``; see drive_rig.cli).
 
-``rig diagnose RECORDING [--model FILE] --json OUT [--report DIR]`` and
+``rig diagnose RECORDING [--model FILE] --json OUT [--report DIR] [--rerun]`` and
 ``rig diagnose-bench [--n N] [--seed S] [--out DIR]``.
 """
 
@@ -18,6 +18,9 @@ def add_parsers(sub) -> None:
     s.add_argument("--json", required=True, help="write the diagnosis JSON here")
     s.add_argument("--report", help="write report.md and PNG figures into this directory")
     s.add_argument("--model-out", help="updated machine YAML (default: <json stem>.model.yaml)")
+    s.add_argument("--rerun", action="store_true",
+                   help="re-run the recorded experiment with the nominal and the updated model and compare "
+                        "both with the recording (adds 'reproduction' to the JSON and the report)")
     s.set_defaults(fn=cmd_diagnose)
     s = sub.add_parser("diagnose-bench", help="concealed-effect benchmark of rig diagnose (+ PySINDy baseline)")
     s.add_argument("--n", type=int, default=10, help="number of recordings")
@@ -31,6 +34,9 @@ def add_parsers(sub) -> None:
                                     "e.g. saturation")
     s.add_argument("--timing", action="store_true",
                    help="instead: wall time of rig diagnose on a 20 s recording (DC, PMSM and IM)")
+    s.add_argument("--rerun", action="store_true",
+                   help="also re-run each experiment with the updated model (rig diagnose --rerun) and "
+                        "record the reproduction ratios per case in summary.json")
     s.set_defaults(fn=cmd_bench)
 
 
@@ -38,7 +44,7 @@ def cmd_diagnose(args) -> int:
     from .diagnose import diagnose
 
     d = diagnose(args.recording, model=args.model, report_dir=args.report, json_out=args.json,
-                 model_out=args.model_out)
+                 model_out=args.model_out, rerun=args.rerun)
     if d.effects:
         print(f"{Path(args.recording).name}: {len(d.effects)} missing effect(s) ({d.path} comparison):")
         for e in d.effects:
@@ -55,6 +61,18 @@ def cmd_diagnose(args) -> int:
     print(f"  json: {args.json}")
     if args.report:
         print(f"  report: {Path(args.report) / 'report.md'}")
+    rep = d.reproduction
+    if isinstance(rep, dict):
+        import sys
+        print(f"rig diagnose --rerun: {rep['refused']}", file=sys.stderr)
+        return 2
+    if rep is not None:
+        print(f"  re-run of {rep.scenario} (rms to the recording, nominal -> updated model):")
+        for s, v in rep.signals.items():
+            fl = f"; sensitivity floor {v['floor_rms']:.3g}" if "floor_rms" in v else ""
+            print(f"    {s}: {v['nominal_rms']:.4g} -> {v['updated_rms']:.4g} {v['unit']} (x{v['ratio']:.1f}{fl})")
+        for n in rep.not_reproducible:
+            print(f"    not reproducible: {n}")
     return 0
 
 
@@ -66,7 +84,7 @@ def cmd_bench(args) -> int:
         return 0
     s = run_bench(n=args.n, seed=args.seed, out=args.out,
                   machines=tuple(m.strip() for m in args.machines.split(",") if m.strip()),
-                  baseline=not args.no_baseline, sizes=args.sizes, effect=args.effect)
+                  baseline=not args.no_baseline, sizes=args.sizes, effect=args.effect, rerun=args.rerun)
     print(s["markdown"])
     return 0
 

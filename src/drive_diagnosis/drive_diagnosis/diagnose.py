@@ -48,8 +48,18 @@ class Diagnosis:
     wall_time: float = 0.0
     context: object = None
     extra: dict = field(default_factory=dict)
+    #: the re-run of the recorded experiment (``diagnose(..., rerun=True)``): a
+    #: :class:`drive_diagnosis.reproduce.Reproduction`, or ``{"refused": why}``
+    reproduction: object = None
 
     def as_json(self) -> dict:
+        out = self._as_json()
+        if self.reproduction is not None:
+            r = self.reproduction
+            out["reproduction"] = r if isinstance(r, dict) else r.as_json()
+        return out
+
+    def _as_json(self) -> dict:
         return {"machine": self.machine,
                 "effects": self.effects,
                 "fit": {"before": self.fit_before, "after": self.fit_after, "held_out": True,
@@ -94,7 +104,8 @@ def _evidence(eff, found: list, th, sd, words: str) -> str:
 
 
 def diagnose(recording, model: str | Path | None = None, report_dir: str | Path | None = None,
-             json_out: str | Path | None = None, model_out: str | Path | None = None) -> Diagnosis:
+             json_out: str | Path | None = None, model_out: str | Path | None = None,
+             rerun: bool = False) -> Diagnosis:
     """Diagnose ``recording`` (bag dir, .mcap or .csv) against its nominal model.
 
     Parameters
@@ -108,6 +119,11 @@ def diagnose(recording, model: str | Path | None = None, report_dir: str | Path 
     json_out : str or Path, optional
         Write the diagnosis JSON there (and the updated model as ``<json stem>.model.yaml``
         unless ``model_out`` is given).
+    rerun : bool
+        Also re-run the recorded experiment with the nominal and the updated model and compare
+        both with the recording (:func:`drive_diagnosis.reproduce.reproduce`; bags and figure
+        in ``report_dir``/``rerun`` or ``<json stem>.rerun/``); a recording that names no rig
+        scenario gets ``reproduction = {"refused": why}``, the diagnosis itself stands.
 
     Raises
     ------
@@ -216,6 +232,16 @@ def diagnose(recording, model: str | Path | None = None, report_dir: str | Path 
     diag.extra.update(errs_before=errs_b, errs_after=errs_a, base_fit=base_fit, held_fit=held_fit,
                       selector=sel)
     diag.wall_time = time.monotonic() - t0
+    if rerun:
+        from drive_core.errors import RigError
+
+        from .reproduce import reproduce
+        where = (Path(report_dir) / "rerun" if report_dir is not None else
+                 Path(json_out).with_suffix(".rerun") if json_out is not None else None)
+        try:
+            diag.reproduction = reproduce(recording, diag, out_dir=where)
+        except RigError as exc:
+            diag.reproduction = {"refused": str(exc)}
     if json_out is not None:
         write_outputs(diag, Path(json_out), Path(model_out) if model_out else None)
     if report_dir is not None:

@@ -185,6 +185,14 @@ def write_report(diag, out: Path) -> Path:
             ps = ", ".join(f"{k} = {v:.4g}" for k, v in r["parameters"].items()
                            if isinstance(v, (int, float)) and not k.endswith("_sd"))
             lines.append(f"- {r.get('variant', r['name'])}: {ps}")
+    rep = getattr(diag, "reproduction", None)
+    if isinstance(rep, dict) and rep.get("refused"):
+        lines += ["", "## Reproducing the recording", "", rep["refused"]]
+    elif rep is not None:
+        fig = None if rep.figure is None else Path(rep.figure)
+        if fig is not None:
+            fig = fig.relative_to(out) if fig.is_relative_to(out) else fig.resolve()
+        lines += [""] + rep.markdown(None if fig is None else str(fig))
     lines += ["", "## Figures", ""]
     lines += [f"![{t}]({p.name})" for t, p in figs]
     lines += ["", "## Notes", ""] + [f"- {n}" for n in diag.notes]
