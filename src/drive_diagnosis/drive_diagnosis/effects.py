@@ -20,8 +20,11 @@ coulomb_friction       M: sg(omega) (+ sg(omega) exp(-(omega/w_s)^2))        dT_
 cogging                M: -cos(k theta_m), -sin(k theta_m), k = N_c, 2 N_c   a_k, b_k
 flux_harmonics         Ed: omega_e sin(6,12 theta_e); Eq: omega_e cos(..);   Psi_d6, Psi_d12,
                        M: -3/2 p (sin(..) i_d, cos(..) i_q)                  Psi_q6, Psi_q12
-dead_time              E: sign(i) (DC);  Ed/Eq: -dv_dq(sign(i_abc)) (PMSM;   dV
-                       second pass: the signs given the period's residual)
+dead_time              E: sign(i) (DC);  Ed/Eq: -dv_dq(sign(i_abc)) (three-  dV
+                       phase: the secant of the nominal inverter, limit
+                       included; PMSM second pass: the signs given the
+                       period's residual; at the inverter's limit: the
+                       secant at the fitted size)
 thermal_resistance     E: i theta_T(t) (theta_T: copper loss through a       dR_end
                        first-order thermal network, tau on a grid; DC
                        second pass: the plant's network, loss growing
@@ -40,7 +43,9 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
+from drive_plant.im_kernels import inverter_limit
 
 from .equations import Context, _mid
 
@@ -577,11 +582,91 @@ def voltage_angle(ctx) -> np.ndarray:
 def dq_deadtime_unit(ctx, signs: np.ndarray | None = None):
     """Rotor-frame voltage error of a unit per-leg error ``-sign(i_x)`` (zero sequence removed;
     the sign as :func:`expected_sign` of the phase currents, or ``signs`` (n, 3)), turned with
-    the voltages' angle (:func:`voltage_angle`)."""
+    the voltages' angle (:func:`voltage_angle`): the linear range of the inverter
+    (:func:`deadtime_secant` through its limit)."""
     from .signals import clarke, park
     e = -(expected_sign(ctx) if signs is None else signs)
     al, be = clarke(e[:, 0], e[:, 1], e[:, 2])
     return park(voltage_angle(ctx), al, be)
+
+
+#: secant step of the dead-time regressor's first pass, as a dead time [s] (its per-leg error
+#: ``t_d f_pwm V_dc``: 5.6 V on the IM rig, 3 V on the PMSM's); the second pass takes the fitted size
+DEADTIME_STEP = 1e-6
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _inverter_vectors(v_ref, e, V_dc, overmodulation, v_max):
+    """:meth:`drive_plant.three_phase_plant.ThreePhaseInverter.applied_vector` on arrays: the
+    period-average vectors ``(v_alpha, v_beta)`` (n, 2) [V] of the references ``v_ref`` (n, 3)
+    [V] with the per-leg errors ``e`` (n, 3) [V] (the inverter's ``-sign(i_x) dv_error``), each
+    through the compiled limit :func:`drive_plant.im_kernels.inverter_limit`."""
+    n = v_ref.shape[0]
+    out = np.empty((n, 2))
+    r3 = math.sqrt(3.0)
+    for k in range(n):
+        a, b, c = v_ref[k, 0], v_ref[k, 1], v_ref[k, 2]
+        va, vb = inverter_limit((2.0 * a - b - c) / 3.0, (b - c) / r3, V_dc, overmodulation, v_max)
+        ea, eb, ec = e[k, 0], e[k, 1], e[k, 2]
+        va, vb = inverter_limit(va + (2.0 * ea - eb - ec) / 3.0, vb + (eb - ec) / r3, V_dc, overmodulation, v_max)
+        out[k, 0] = va
+        out[k, 1] = vb
+    return out
+
+
+def deadtime_secant(ctx, signs: np.ndarray, delta: float, rows: np.ndarray | None = None):
+    """Rotor-frame voltage change per volt of added per-leg error through the nominal inverter:
+    ``(u(e_0 + delta) - u(e_0)) / delta`` with ``u(e)`` the applied vector of the recorded
+    references with the per-leg error ``-e s_x`` (:func:`_inverter_vectors`; seed 003 eq. (2)'s
+    converter, :class:`~drive_plant.three_phase_plant.ThreePhaseInverter` with the path's
+    overmodulation setting, ``e_0`` the nominal ``t_d f_pwm V_dc + V_device``), turned with the
+    voltages' angle (:func:`voltage_angle`; IM: the reconstructed flux frame) as the voltages are.
+
+    Where neither vector is limited it is :func:`dq_deadtime_unit`; where the reference is on
+    the limit (the IM's IRFOC in overmodulation) and the error points out of it, the limit
+    takes it back: the linear image was off by 13.3 V rms of its 15.4 V on 12.6 % of the
+    samples of ``rig diagnose-bench --machines induction --effect thermal_resistance --n 6
+    --seed 7`` case 0 (2.07 us), and a deep bar and 16 % of stator heating were named for it.
+
+    Parameters
+    ----------
+    ctx : Context
+        A three-phase context whose signals keep the references (``sig.v_abc_ref``).
+    signs : ndarray, (n, 3) or (3,)
+        The phase currents' (expected) signs ``s_x`` in [-1, 1].
+    delta : float
+        Secant step of the per-leg error [V], > 0.
+    rows : ndarray of bool or int, optional
+        Only these samples (``signs`` then has their rows, or is one triple).
+
+    Returns
+    -------
+    (ndarray, ndarray)
+        d- and q-axis images [V/V].
+    """
+    from drive_plant.three_phase_plant import ThreePhaseInverter
+
+    from .signals import park
+    sig = ctx.sig
+    inv = ThreePhaseInverter(ctx.spec.converter, overmodulation=sig.overmodulation)
+    vr = sig.v_abc_ref if rows is None else sig.v_abc_ref[rows]
+    vr = np.ascontiguousarray(vr, dtype=float)
+    s = np.ascontiguousarray(np.broadcast_to(np.asarray(signs, dtype=float), vr.shape))
+    e0 = inv.dv_error
+    v0 = _inverter_vectors(vr, -e0 * s, inv.V_dc, inv.overmodulation, inv.v_max)
+    v1 = _inverter_vectors(vr, -(e0 + delta) * s, inv.V_dc, inv.overmodulation, inv.v_max)
+    d = (v1 - v0) / delta
+    the = voltage_angle(ctx)
+    return park(the if rows is None else the[rows], d[:, 0], d[:, 1])
+
+
+def deadtime_unit(ctx, signs: np.ndarray, delta: float):
+    """The dead-time regressor's rotor-frame image of a unit per-leg error (d, q) [V/V]:
+    :func:`deadtime_secant` at the step ``delta`` [V] where the references were recorded
+    (``v_source`` "command"), else the linear :func:`dq_deadtime_unit`."""
+    if ctx.sig.v_abc_ref is None:
+        return dq_deadtime_unit(ctx, signs)
+    return deadtime_secant(ctx, signs, delta)
 
 
 #: a phase's sign is ambiguous where its expected sign (:func:`expected_sign`) is below this
@@ -604,7 +689,8 @@ def posterior_sign(ctx, dV: float, resid: dict) -> np.ndarray:
     ``prod_x Phi(s_x i_x / sigma)``, times the Gaussian likelihood of the rotor-frame
     residual ``r = resid - dV park(clarke(s))`` with each equation's noise (robust scale of
     the residual at the unambiguous periods); the weighted mean of ``s`` is returned (the
-    other periods keep :func:`expected_sign`).
+    other periods keep :func:`expected_sign`). The images of the error are the nominal
+    inverter's at ``dV`` (:func:`deadtime_unit`, :func:`deadtime_secant`).
 
     Parameters
     ----------
@@ -629,7 +715,7 @@ def posterior_sign(ctx, dV: float, resid: dict) -> np.ndarray:
     the = voltage_angle(ctx)[amb]
     r = [resid[e] for e in ("Ed", "Eq")]
     # each equation's one-period noise: robust scale where every sign is clear
-    ud, uq = dq_deadtime_unit(ctx, E)
+    ud, uq = deadtime_unit(ctx, E, dV)
     ok = ~amb & ctx.eqs["Ed"].mask
     scale = []
     for rr, u in zip(r, (ud, uq)):
@@ -638,8 +724,12 @@ def posterior_sign(ctx, dV: float, resid: dict) -> np.ndarray:
     hyp = np.array([(a, b, c) for a in (-1.0, 1.0) for b in (-1.0, 1.0) for c in (-1.0, 1.0)])
     logw = np.empty((len(hyp), int(amb.sum())))
     for h, s in enumerate(hyp):
-        al, be = clarke(*s)
-        cd, cq = park(the, al, be)
+        if ctx.sig.v_abc_ref is None:
+            al, be = clarke(*s)
+            cd, cq = park(the, al, be)
+        else:     # the image of -s, through the inverter's limit
+            cd, cq = deadtime_secant(ctx, s, dV, rows=amb)
+            cd, cq = -cd, -cq
         ll = -0.5 * (((r[0][amb] - dV * cd) / scale[0]) ** 2 + ((r[1][amb] - dV * cq) / scale[1]) ** 2)
         logw[h] = ll + log_ndtr(s[None, :] * i).sum(axis=1)
     w = np.exp(logw - logw.max(axis=0))
@@ -655,12 +745,32 @@ class DeadTime(Effect):
     params = ("dV",)
     signature = "voltage error following the sign of the current (dead time, device or brush drop)"
 
-    def __init__(self, signs: np.ndarray | None = None):
+    def __init__(self, signs: np.ndarray | None = None, delta: float | None = None):
         # the phase currents' expected signs of the second pass (:meth:`reshaped`), else
         # :func:`expected_sign` of the readings
         self.signs = signs
+        # the secant step [V] through the nominal inverter (:func:`deadtime_secant`): the
+        # second pass's fitted error, else DEADTIME_STEP's
+        self.delta = delta
         if signs is not None:
             self.key = "dead_time[posterior sign]"
+
+    def _signs(self, ctx):
+        return expected_sign(ctx) if self.signs is None else self.signs
+
+    def _step(self, ctx) -> float:
+        c = ctx.spec.converter
+        return self.delta if self.delta is not None else DEADTIME_STEP * c.f_pwm * c.V_dc
+
+    def limited(self, ctx) -> bool:
+        """Does the nominal inverter's limit change the regressor anywhere (the references at
+        or near the hexagon/circle: the secant is not the linear image)?"""
+        if ctx.sig.machine == "dc" or ctx.sig.v_abc_ref is None:
+            return False
+        s = self._signs(ctx)
+        ud, uq = deadtime_secant(ctx, s, self._step(ctx))
+        ld, lq = dq_deadtime_unit(ctx, s)
+        return bool(max(np.max(np.abs(ud - ld)), np.max(np.abs(uq - lq))) > 1e-8)
 
     def applicable(self, ctx):
         if ctx.sig.v_source != "command":
@@ -670,18 +780,32 @@ class DeadTime(Effect):
     def regressors(self, ctx):
         if ctx.sig.machine == "dc":
             return {"E": expected_sign(ctx)[:, None]}
-        ud, uq = dq_deadtime_unit(ctx, self.signs)
+        ud, uq = deadtime_unit(ctx, self._signs(ctx), self._step(ctx))
         return {"Ed": -ud[:, None], "Eq": -uq[:, None]}
 
     def reshaped(self, th, ctx, resid=None) -> list:
-        """The second pass (PMSM): the same error on the phase currents' signs given the
+        """The second pass: (PMSM) the same error on the phase currents' signs given the
         period's residual as well as the reading (:func:`posterior_sign`, from the first
-        pass's ``dV`` and the residual ``resid`` of the other fitted effects); empty for
-        another machine, a second pass already, or no positive error."""
-        if ctx.sig.machine != "pmsm" or self.signs is not None or resid is None or not th[0] > 0.0 \
-                or not {"Ed", "Eq"} <= set(resid):
+        pass's ``dV`` and the residual ``resid`` of the other fitted effects); where the
+        nominal inverter's limit shapes the regressor (:meth:`limited`), its secant at the
+        fitted ``dV`` (refined by :meth:`iterate`); empty for the DC machine, a second pass
+        already, no positive error, or nothing to change."""
+        if ctx.sig.machine == "dc" or self.signs is not None or self.delta is not None or not th[0] > 0.0:
             return []
-        return [DeadTime(posterior_sign(ctx, float(th[0]), resid))]
+        dV = float(th[0])
+        lim = self.limited(ctx)
+        if ctx.sig.machine == "pmsm" and resid is not None and {"Ed", "Eq"} <= set(resid):
+            return [DeadTime(posterior_sign(ctx, dV, resid), delta=dV if lim else None)]
+        return [DeadTime(None, delta=dV)] if lim else []
+
+    def iterate(self, th, ctx) -> "DeadTime | None":
+        """The second pass's fixed point: the secant again at the refitted ``dV`` while it
+        moves by more than 2 % (only where :meth:`limited`: in the linear range the secant
+        does not depend on its step); None when converged."""
+        if self.delta is None or not th[0] > 0.0 or abs(float(th[0]) - self.delta) <= 0.02 * self.delta \
+                or not self.limited(ctx):
+            return None
+        return DeadTime(self.signs, delta=float(th[0]))
 
     def _td(self, dv, ctx):
         c = ctx.spec.converter

@@ -99,6 +99,10 @@ class DriveSignals:
     i_beta: np.ndarray | None = None
     v_s: np.ndarray | None = None        # induction: complex stator voltage over [t_k, t_k+1] [V]
     v_source: str = "none"               # "command" | "applied" | "none"
+    # "command": the phase references on the grid (n, 3) [V] and the nominal inverter's limit they
+    # went through (hexagon with overmodulation, else the circle): effects.deadtime_secant
+    v_abc_ref: np.ndarray | None = None
+    overmodulation: bool = False
     T_L: np.ndarray | None = None        # load torque at t_k through the nominal lag [N m]
     temp_stator: np.ndarray | None = None
     temp_rotor: np.ndarray | None = None
@@ -359,6 +363,7 @@ def _prepare_im(rec, spec, sig: DriveSignals, t, n: int, notes: list, where: str
         vab = np.array([inv.applied_vector(tuple(vr[k]), tuple(iabc[k])) for k in range(n)])
         sig.v_s = vab[:, 0] + 1j * vab[:, 1]
         sig.v_source = "command"
+        sig.v_abc_ref, sig.overmodulation = vr, inv.overmodulation
     elif all(a is not None for a in apps):
         va = np.stack([_on_grid(c, r, t, notes) for c, r in zip(("va", "vb", "vc"), apps)], 1)
         va = np.concatenate([va[1:], va[-1:]])
@@ -468,6 +473,7 @@ def prepare(rec, model: NominalModel) -> DriveSignals:
             vab = np.array([inv.applied_vector(tuple(vr[k]), tuple(iab[k])) for k in range(n)])
             sig.v_d, sig.v_q = park(the_mid, vab[:, 0], vab[:, 1])
             sig.v_source = "command"
+            sig.v_abc_ref, sig.overmodulation = vr, inv.overmodulation
         elif all(a is not None for a in apps):
             va = np.stack([_on_grid(c, r, t, notes) for c, r in zip(("va", "vb", "vc"), apps)], 1)
             va = np.concatenate([va[1:], va[-1:]])
