@@ -96,3 +96,21 @@ def test_fitted_rotor_heating_is_the_plant_rotor_at_the_reported_rise(exact):
     ref = np.array([rotor(f, nom.ambient + dTr * xk)[0] for f, xk in zip(b["f_slip"], x)])
     assert dTr == pytest.approx(0.9 / (im.alpha_r * P.Rr))
     assert np.allclose(b["Rr"], ref, rtol=1e-9, atol=0.0)
+
+
+def test_deep_bar_shares_written_within_the_plants_range():
+    """A fitted share above 1 or the R variant's unfitted share_L = 0 is written so that the
+    plant's DeepBarRotorParams loads it (shares in (0, 1])."""
+    from types import SimpleNamespace
+
+    from drive_core.im_params import DeepBarRotorParams
+    from drive_diagnosis.im_effects import MIN_SHARE, DeepBar
+    from drive_diagnosis.im_equations import IMNominal
+
+    ctx = SimpleNamespace(a={"im": SimpleNamespace(nom=IMNominal())})
+    upd: dict = {}
+    text = DeepBar("R").apply(np.array([1.018]), ctx, upd)
+    sh = upd["extras"]["deep_bar_shares"]
+    assert sh == {"share_R": 1.0, "share_L": MIN_SHARE}
+    assert "share_R 1.018 written as 1" in text and "share_L" not in text
+    DeepBarRotorParams.from_mapping(sh, "deep_bar_params")

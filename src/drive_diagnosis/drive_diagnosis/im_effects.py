@@ -119,6 +119,11 @@ def deep_bar_shapes(f) -> tuple[np.ndarray, np.ndarray]:
     return out[:, 0] / R0 - 1.0, out[:, 1] / L0 - 1.0
 
 
+#: the smallest bar share written to a model file (the plant requires shares > 0; a share of
+#: 1e-9 is none)
+MIN_SHARE = 1e-9
+
+
 class DeepBar(Effect):
     """Deep-bar (skin) effect: the rotor resistance rising (and its leakage falling) with the
     slip frequency, through the plant's Boucherot-bar ladder (seed 000 §III.B, Fig. 3).
@@ -189,12 +194,24 @@ class DeepBar(Effect):
         return out
 
     def apply(self, th, ctx, upd):
+        """``extras.deep_bar`` with the fitted shares, within the plant's ``(0, 1]``
+        (:class:`drive_core.im_params.DeepBarRotorParams`): a share fitted above 1 (more than
+        the whole DC rotor resistance in the bars) is written as 1, one not fitted or at or
+        below 0 (the ``R`` variant leaves ``share_L`` at the nominal 0) as :data:`MIN_SHARE`,
+        and the returned text says so."""
         sR, sL = self._shares(th, ctx)
+        shares, clipped = {}, []
+        for k, v in (("share_R", sR), ("share_L", sL)):
+            c = min(max(v, MIN_SHARE), 1.0)
+            shares[k] = c
+            if c != v and not (k == "share_L" and len(th) == 1 and v == 0.0):
+                clipped.append(f"{k} {v:.4g} written as {c:g}")
         ex = upd.setdefault("extras", {})
         ex["deep_bar"] = True
-        ex["deep_bar_shares"] = {"share_R": sR, "share_L": sL}
+        ex["deep_bar_shares"] = shares
         return ("extras.deep_bar (the plant's deep_bar switch with its ladder; the fitted shares "
-                "for a DeepBarRotor)")
+                "for a DeepBarRotor" + (f"; {', '.join(clipped)}: a share lies in (0, 1]" if clipped else "")
+                + ")")
 
 
 def rotor_loss_shape(ctx: Context, tau: float) -> np.ndarray:

@@ -53,6 +53,7 @@ from pathlib import Path
 import numpy as np
 
 from drive_core.errors import RigError
+from .im_effects import MIN_SHARE   # a model file from elsewhere may carry shares outside (0, 1]
 
 #: the machine-file sections the updated model hands the plant as ``machine_overrides``
 MACHINE_SECTIONS = ("parameters", "rated", "converter", "sensors", "load")
@@ -66,8 +67,6 @@ RERUN_TOPICS = ("phase_currents", "phase_voltages", "voltage_command", "shaft", 
 #: 1e-8 flips nothing and gives zero, and so did 1e-6 on another model: the change must be
 #: large enough to flip a step for sure, and 1e-4 of J is still physically nothing)
 FLOOR_J = 1e-4
-#: the smallest deep-bar share handed to the IM plant (which requires shares > 0)
-MIN_SHARE = 1e-9
 #: the signal carrying the torque in each machine's figure, and its label
 TORQUE_CURRENT = {"dc": ("i_a", "armature current i_a [A]"), "pmsm": ("i_q", "q-axis current i_q [A]"),
                   "induction": ("i_q", "torque current i_q [A] (rotor-flux frame)")}
