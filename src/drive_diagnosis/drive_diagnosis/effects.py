@@ -9,6 +9,9 @@ follow ``y = nominal - truth`` so that ``theta`` is ``truth - nominal``.
 effect                 regressors (equation: column)                        parameters
 =====================  ===================================================  ====================
 refinement (always)    E: i, di/dt (DC); Ed/Eq: i, di/dt, omega_e i         dR, dL (dLd, dLq)
+                       (PMSM: an axis whose di/dt is not excited above the
+                       current sensors' noise keeps its inductance:
+                       inductance_excited)
 back_emf_error         E/Eq: omega;  M: -i (DC) / -3/2 p i_q                dKe, dKt / dPsi
                        (common: one constant for both; separate; drift:
                        omega theta_T(t), the magnet heating)
@@ -110,6 +113,7 @@ class Refinement(Effect):
 
     def applicable(self, ctx):
         self._params = ("dR", "dL") if ctx.sig.machine == "dc" else ("dR", "dLd", "dLq")
+        self.held = ()           # PMSM: the inductances kept (axis not excited, inductance_excited)
         return ctx.sig.has_voltage
 
     @property
@@ -121,21 +125,67 @@ class Refinement(Effect):
         if ctx.sig.machine == "dc":
             self._params = ("dR", "dL")
             return {"E": _col(a["i_m"], a["di"])}
-        self._params = ("dR", "dLd", "dLq")
         we = a["we_int"]
-        return {"Ed": _col(a["id_m"], a["did"], -we * a["iq_m"]),
-                "Eq": _col(a["iq_m"], we * a["id_m"], a["diq"])}
+        Ed = {"dR": a["id_m"], "dLd": a["did"], "dLq": -we * a["iq_m"]}
+        Eq = {"dR": a["iq_m"], "dLd": we * a["id_m"], "dLq": a["diq"]}
+        self.held = tuple(n for n, x in (("dLd", "did"), ("dLq", "diq")) if not inductance_excited(ctx, x))
+        self._params = tuple(n for n in ("dR", "dLd", "dLq") if n not in self.held)
+        return {"Ed": _col(*(Ed[n] for n in self._params)), "Eq": _col(*(Eq[n] for n in self._params))}
 
     def apply(self, th, ctx, upd):
         P = upd["parameters"]
         if ctx.sig.machine == "dc":
             P["R"] = max(P["R"] + th[0], 1e-6)
             P["L"] = max(P["L"] + th[1], 1e-9)
-        else:
-            P["R"] = max(P["R"] + th[0], 1e-6)
-            P["Ld"] = max(P["Ld"] + th[1], 1e-9)
-            P["Lq"] = max(P["Lq"] + th[2], 1e-9)
+            return "R, L re-estimated"
+        for n, v in zip(self._params, th):
+            k = n[1:]
+            P[k] = max(P[k] + v, 1e-6 if k == "R" else 1e-9)
+        held = [n[1:] for n in self.held]
+        if held:
+            return (f"R, L re-estimated; {', '.join(held)} kept at the nominal value (the axis current "
+                    f"is not excited above the current sensors' noise: not identifiable)")
         return "R, L re-estimated"
+
+
+#: in-band excitation of a current derivative over its noise floor (std ratio) needed to
+#: refine that axis' inductance: the errors-in-variables bias is about the variance ratio,
+#: so 10 keeps it below 1 %
+EXCITATION_SNR = 10.0
+
+
+def current_derivative_floor(ctx, eq) -> float:
+    """Standard deviation [A/s] of the state-variable-filtered period difference ``di/dt`` of a
+    rotor-frame current due to the current sensors alone (white noise ``current_sigma``, seed
+    003's amplitude-invariant Park of three sensors: ``sqrt(2/3) sigma``), through the
+    equation's filter ``eq`` (:func:`drive_diagnosis.equations.lowpass`): ``sigma_d sqrt(sum
+    g_k^2)``, ``g`` the filtered difference of a unit impulse."""
+    from .equations import current_sigma
+    s = current_sigma(ctx.spec) * (math.sqrt(2.0 / 3.0) if ctx.sig.i_abc is not None else 1.0)
+    dt = ctx.sig.dt
+    m = int(min(ctx.sig.n, 20.0 / (eq.f_cut * dt) + 64))
+    imp = np.zeros(m)
+    imp[m // 2] = 1.0
+    g = eq.filt(np.diff(imp) / dt, dt)
+    return float(s * np.sqrt(np.sum(g * g)))
+
+
+def inductance_excited(ctx, deriv: str) -> bool:
+    """Is the axis' inductance identifiable from this recording (the PMSM refinement)?
+
+    The inductance's regressor is the period difference ``di/dt`` of the measured current
+    (equations, seed 003 eq. (2)); its sensor noise is in the target too (``-L n'``), so least
+    squares on a derivative whose in-band excitation is not well above that noise is an
+    errors-in-variables estimate biased towards ``-L`` (the fraction ``var(n')/var(di/dt)``; in
+    closed loop, where the controller feeds the noise back, by more). With FOC at ``i_d = 0``
+    the d current's in-band derivative is *below* the noise floor (0.7 A/s against 1.2 A/s on
+    the rig's PMSM), which put the updated ``Ld`` 12-46 % low on exact-model recordings: such
+    an axis is not excited and its inductance is kept. True when the filtered derivative's std
+    on the equation's mask is at least :data:`EXCITATION_SNR` times
+    :func:`current_derivative_floor`."""
+    eq = ctx.eqs["Ed" if deriv == "did" else "Eq"]
+    x = eq.filt(ctx.a[deriv], ctx.sig.dt)[eq.mask]
+    return bool(len(x) and np.std(x) >= EXCITATION_SNR * current_derivative_floor(ctx, eq))
 
 
 class BackEMF(Effect):
