@@ -102,6 +102,13 @@ def draw_case(rng, idx: int, machines=("dc", "pmsm"), sizes: str = "normal") -> 
     if set(hidden) >= {"back_emf_error", "current_sensor_gain"}:
         hidden = hidden[:1]
     detune = {k: 1.0 + _u(rng, -0.03, 0.03) for k in ("R", "L", "J", "B", "K")}
+    # a hidden parametric effect is the model's error in that parameter: its own nominal value
+    # is the machine file's, so the drawn size is what the model lacks (a detuning of the same
+    # parameter could cancel part of it: a hard 8 % viscous error against a -2.3 % detuned B
+    # left the model 6 % off, inside the tuning tolerance, and was scored a miss)
+    for e, k in (("inertia_error", "J"), ("viscous_friction", "B"), ("back_emf_error", "K")):
+        if e in hidden:
+            detune[k] = 1.0
     nominal = {"parameters": {}}
     if kind == "dc":
         nominal["parameters"] = {"R": P.R * detune["R"], "L": P.L * detune["L"], "J": P.J * detune["J"],
