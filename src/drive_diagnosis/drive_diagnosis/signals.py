@@ -338,6 +338,45 @@ def _current(name: str, col, t, notes: list, spec, offset: bool = True) -> np.nd
     return x / sn.current_gain
 
 
+def _phase_currents(rec, spec, t, notes: list, where: str, ia, what: str) -> np.ndarray:
+    """The three phase currents ``(n, 3)`` [A] on the grid through the sensor calibration;
+    ``what`` says why a missing ``ib``/``ic`` is refused."""
+    ib, ic = _col(rec, "ib"), _col(rec, "ic")
+    if ib is None or ic is None:
+        raise RigError(f"{where}: missing signal: phase currents ib and ic ({what})")
+    return np.stack([_current("ia", ia, t, notes, spec), _current("ib", ib, t, notes, spec),
+                     _current("ic", ic, t, notes, spec)], axis=1)
+
+
+def _stator_voltages(rec, spec, sig: DriveSignals, t, n: int, notes: list, i_abc,
+                     overmodulation: bool):
+    """The stationary-frame stator voltage ``(v_alpha, v_beta)`` [V] per period, or None.
+
+    References pass through the nominal
+    :class:`~drive_plant.three_phase_plant.ThreePhaseInverter` (limits, ``overmodulation``,
+    the nominal dead time with the signs of the measured currents at ``t_k``; kept on ``sig``
+    as ``v_abc_ref`` for the dead-time regressor); applied voltages (period averages stamped at
+    the period's end) are shifted onto their period. Sets ``sig.v_source``.
+    """
+    refs = [_col(rec, c) for c in ("va_ref", "vb_ref", "vc_ref")]
+    apps = [_col(rec, c) for c in ("va", "vb", "vc")]
+    if all(r is not None for r in refs):
+        from drive_plant.three_phase_plant import ThreePhaseInverter
+        inv = ThreePhaseInverter(spec.converter, overmodulation=overmodulation)
+        vr = np.stack([_on_grid(c, r, t, notes) for c, r in zip(("va_ref", "vb_ref", "vc_ref"), refs)], 1)
+        iab = i_abc if i_abc is not None else np.zeros((n, 3))
+        vab = np.array([inv.applied_vector(tuple(vr[k]), tuple(iab[k])) for k in range(n)])
+        sig.v_source = "command"
+        sig.v_abc_ref, sig.overmodulation = vr, inv.overmodulation
+        return vab[:, 0], vab[:, 1]
+    if all(a is not None for a in apps):
+        va = np.stack([_on_grid(c, r, t, notes) for c, r in zip(("va", "vb", "vc"), apps)], 1)
+        va = np.concatenate([va[1:], va[-1:]])
+        sig.v_source = "applied"
+        return clarke(va[:, 0], va[:, 1], va[:, 2])
+    return None
+
+
 def _prepare_im(rec, spec, sig: DriveSignals, t, n: int, notes: list, where: str, ia) -> None:
     """Induction machine: stationary-frame stator current and voltage (seed 000's rig).
 
@@ -346,30 +385,12 @@ def _prepare_im(rec, spec, sig: DriveSignals, t, n: int, notes: list, where: str
     the measured currents at ``t_k``; applied voltages (period averages stamped at the
     period's end) are shifted onto their period.
     """
-    ib, ic = _col(rec, "ib"), _col(rec, "ic")
-    if ib is None or ic is None:
-        raise RigError(f"{where}: missing signal: phase currents ib and ic (an induction-machine "
-                       f"recording needs all three)")
-    iabc = np.stack([_current("ia", ia, t, notes, spec), _current("ib", ib, t, notes, spec),
-                     _current("ic", ic, t, notes, spec)], axis=1)
+    iabc = _phase_currents(rec, spec, t, notes, where, ia, "an induction-machine recording needs all three")
     sig.i_abc = iabc
     sig.i_alpha, sig.i_beta = clarke(iabc[:, 0], iabc[:, 1], iabc[:, 2])
-    refs = [_col(rec, c) for c in ("va_ref", "vb_ref", "vc_ref")]
-    apps = [_col(rec, c) for c in ("va", "vb", "vc")]
-    if all(r is not None for r in refs):
-        from drive_plant.im_plant import ThreePhaseInverter
-        inv = ThreePhaseInverter(spec.converter, overmodulation=True)
-        vr = np.stack([_on_grid(c, r, t, notes) for c, r in zip(("va_ref", "vb_ref", "vc_ref"), refs)], 1)
-        vab = np.array([inv.applied_vector(tuple(vr[k]), tuple(iabc[k])) for k in range(n)])
-        sig.v_s = vab[:, 0] + 1j * vab[:, 1]
-        sig.v_source = "command"
-        sig.v_abc_ref, sig.overmodulation = vr, inv.overmodulation
-    elif all(a is not None for a in apps):
-        va = np.stack([_on_grid(c, r, t, notes) for c, r in zip(("va", "vb", "vc"), apps)], 1)
-        va = np.concatenate([va[1:], va[-1:]])
-        al, be = clarke(va[:, 0], va[:, 1], va[:, 2])
-        sig.v_s = al + 1j * be
-        sig.v_source = "applied"
+    v = _stator_voltages(rec, spec, sig, t, n, notes, iabc, overmodulation=True)
+    if v is not None:
+        sig.v_s = v[0] + 1j * v[1]
 
 
 def prepare(rec, model: NominalModel) -> DriveSignals:
@@ -447,12 +468,8 @@ def prepare(rec, model: NominalModel) -> DriveSignals:
         half = math.pi / spec.sensors.encoder_cpr
         the = p * (theta + half)
         if ia is not None:
-            ib, ic = _col(rec, "ib"), _col(rec, "ic")
-            if ib is None or ic is None:
-                raise RigError(f"{where}: missing signal: phase currents ib and ic (a PMSM recording "
-                               f"needs all three, or id/iq columns)")
-            iabc = np.stack([_current("ia", ia, t, notes, spec), _current("ib", ib, t, notes, spec),
-                             _current("ic", ic, t, notes, spec)], axis=1)
+            iabc = _phase_currents(rec, spec, t, notes, where, ia,
+                                   "a PMSM recording needs all three, or id/iq columns")
             sig.i_abc = iabc
             al, be = clarke(iabc[:, 0], iabc[:, 1], iabc[:, 2])
             sig.i_d, sig.i_q = park(the, al, be)
@@ -462,24 +479,10 @@ def prepare(rec, model: NominalModel) -> DriveSignals:
                 raise RigError(f"{where}: missing signal: id (with iq)")
             sig.i_d = _current("id", idc, t, notes, spec, offset=False)
             sig.i_q = _current("iq", _col(rec, "iq"), t, notes, spec, offset=False)
-        refs = [_col(rec, c) for c in ("va_ref", "vb_ref", "vc_ref")]
-        apps = [_col(rec, c) for c in ("va", "vb", "vc")]
         the_mid = p * (0.5 * (theta + np.concatenate([theta[1:], theta[-1:] + omega[-1:] * dt])) + half)
-        if all(r is not None for r in refs):
-            from drive_plant.im_plant import ThreePhaseInverter
-            inv = ThreePhaseInverter(spec.converter)
-            vr = np.stack([_on_grid(c, r, t, notes) for c, r in zip(("va_ref", "vb_ref", "vc_ref"), refs)], 1)
-            iab = sig.i_abc if sig.i_abc is not None else np.zeros((n, 3))
-            vab = np.array([inv.applied_vector(tuple(vr[k]), tuple(iab[k])) for k in range(n)])
-            sig.v_d, sig.v_q = park(the_mid, vab[:, 0], vab[:, 1])
-            sig.v_source = "command"
-            sig.v_abc_ref, sig.overmodulation = vr, inv.overmodulation
-        elif all(a is not None for a in apps):
-            va = np.stack([_on_grid(c, r, t, notes) for c, r in zip(("va", "vb", "vc"), apps)], 1)
-            va = np.concatenate([va[1:], va[-1:]])
-            al, be = clarke(va[:, 0], va[:, 1], va[:, 2])
-            sig.v_d, sig.v_q = park(the_mid, al, be)
-            sig.v_source = "applied"
+        v = _stator_voltages(rec, spec, sig, t, n, notes, sig.i_abc, overmodulation=False)
+        if v is not None:
+            sig.v_d, sig.v_q = park(the_mid, v[0], v[1])
     if tl is None:
         # checked last, so that a missing current or motion is named first
         raise RigError(f"{where}: missing signal: load-torque command torque_load_cmd (topic "
