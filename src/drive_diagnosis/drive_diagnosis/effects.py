@@ -873,6 +873,17 @@ class DeadTime(Effect):
         return "converter.dead_time"
 
 
+def loss_response(u: np.ndarray, dt: float, tau: float | None) -> np.ndarray:
+    """Response ``x`` of a first-order thermal network ``tau dx/dt = u - x``, ``x(0) = 0``, to a
+    normalised loss ``u`` per sample (exact per sample for a held input); ``tau`` None or
+    infinite: the accumulated loss ``int u dt`` [s]."""
+    if tau is None or not math.isfinite(tau):
+        return np.cumsum(u) * dt
+    from scipy.signal import lfilter
+    b = 1.0 - math.exp(-dt / tau)
+    return lfilter([b], [1.0, -(1.0 - b)], u)
+
+
 def thermal_shape(ctx, tau: float, scale: bool = False):
     """Normalised temperature rise of a first-order thermal network driven by the copper loss.
 
@@ -882,14 +893,7 @@ def thermal_shape(ctx, tau: float, scale: bool = False):
     """
     a = ctx.a
     sq = a["i"] ** 2 if ctx.sig.machine == "dc" else a["i_d"] ** 2 + a["i_q"] ** 2
-    u = sq / max(np.mean(sq), 1e-12)
-    dt = ctx.sig.dt
-    if tau is None or not math.isfinite(tau):
-        x = np.cumsum(u) * dt
-    else:
-        from scipy.signal import lfilter
-        b = 1.0 - math.exp(-dt / tau)
-        x = lfilter([b], [1.0, -(1.0 - b)], u)
+    x = loss_response(sq / max(np.mean(sq), 1e-12), ctx.sig.dt, tau)
     if scale:
         return x / max(x[-1], 1e-12), float(x[-1]), float(np.mean(sq))
     return x / max(x[-1], 1e-12)

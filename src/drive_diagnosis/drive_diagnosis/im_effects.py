@@ -32,11 +32,10 @@ current_sensor_gain    sensitivity to the current the model takes,      c = 1 - 
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from .effects import Coulomb, DeadTime, Effect, Inertia, SensorGain, SensorOffset, Viscous, thermal_shape
+from .effects import (Coulomb, DeadTime, Effect, Inertia, SensorGain, SensorOffset, Viscous, loss_response,
+                      thermal_shape)
 from .equations import Context, _mid
 from .im_equations import IMVariation, ladder_arrays
 
@@ -217,16 +216,9 @@ class DeepBar(Effect):
 def rotor_loss_shape(ctx: Context, tau: float) -> np.ndarray:
     """:func:`~drive_diagnosis.effects.thermal_shape` of the rotor: the rotor copper loss
     ``Rr |i_r|^2`` of the reconstructed rotor current through the first-order network."""
-    from scipy.signal import lfilter
     b = ctx.a["im"].nominal_base
     q = b["Rr"] * np.abs(b["i_r"]) ** 2
-    u = q / max(float(np.mean(q)), 1e-12)
-    dt = ctx.sig.dt
-    if tau is None or not math.isfinite(tau):
-        x = np.cumsum(u) * dt
-    else:
-        k = 1.0 - math.exp(-dt / tau)
-        x = lfilter([k], [1.0, -(1.0 - k)], u)
+    x = loss_response(q / max(float(np.mean(q)), 1e-12), ctx.sig.dt, tau)
     return x / max(x[-1], 1e-12)
 
 
