@@ -473,8 +473,11 @@ def test_unhandled_exception_still_closes_bag(tmp_path):
 
 
 SIGNAL_CHILD = """
-    import sys
+    import signal, sys
     from drive_rig import bagio
+    # Python's own SIGINT handler, whatever this child inherited (a suite started in the
+    # background of a non-interactive shell passes SIGINT on ignored; see the next test)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     w = bagio.BagWriter(sys.argv[1], {"seed": 1})
     bagio.install_signal_close(w)
     k = 0
@@ -509,6 +512,41 @@ def test_signal_closes_bag_and_chains(tmp_path, sig):
         rec = bagio.read_bag(tmp_path / "sig")
     n = rec.topics["/rig/plant/phase_currents"]
     assert n >= 3000
+    np.testing.assert_array_equal(rec.topic("phase_currents").x, np.arange(n, dtype=float))
+
+
+IGNORING_CHILD = """
+    import signal, sys
+    from drive_rig import bagio
+    signal.signal(signal.SIGINT, signal.SIG_IGN)     # as under `cmd &` or nohup
+    w = bagio.BagWriter(sys.argv[1], {"seed": 1})
+    bagio.install_signal_close(w)
+    k = 0
+    while True:
+        w.write("phase_currents", k * 1000, {"x": float(k)})
+        k += 1
+        if k == 3000:
+            print("ready", flush=True)
+        elif k == 6000:
+            print("still writing", w.closed, flush=True)
+"""
+
+
+def test_an_ignored_sigint_leaves_the_bag_open_and_sigterm_still_closes_it(tmp_path):
+    # an ignored SIGINT used to close the bag and then be ignored: the next write failed
+    # with "bag ... is closed" (issue 17's fresh-clone failure)
+    p = _run_child(IGNORING_CHILD, str(tmp_path / "ign"))
+    assert p.stdout.readline().strip() == "ready"
+    p.send_signal(signal.SIGINT)
+    assert p.stdout.readline().split() == ["still", "writing", "False"]
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == -signal.SIGTERM, err
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", bagio.BagWarning)
+        rec = bagio.read_bag(tmp_path / "ign")
+    n = rec.topics["/rig/plant/phase_currents"]
+    assert n >= 6000
     np.testing.assert_array_equal(rec.topic("phase_currents").x, np.arange(n, dtype=float))
 
 

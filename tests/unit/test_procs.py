@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import fcntl
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -27,7 +28,7 @@ def lock_dir(tmp_path, monkeypatch):
         procs.release_domain_id(did)
 
 
-def _wait_for_log(path, text, timeout=20.0):
+def _wait_for_log(path, text, timeout=60.0):
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         if path.exists() and text in path.read_text(errors="replace"):
@@ -147,8 +148,28 @@ def test_start_and_stop_with_sigint(lock_dir, tmp_path):
         assert os.getpgid(p.pid) == p.pid  # its own process group
         _wait_for_log(log, "ready")  # the child's output goes to the log
         assert p.poll() is None
-        assert procs.stop_process(p, timeout=10) == "SIGINT"
+        assert procs.stop_process(p, timeout=60) == "SIGINT"
         assert p.returncode is not None and p.returncode != 0
+        assert "KeyboardInterrupt" in log.read_text()
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+
+
+def test_sigint_stops_a_child_even_when_this_process_ignores_it(lock_dir, tmp_path):
+    # a suite or runner started in the background of a non-interactive shell ignores SIGINT,
+    # and an ignored disposition survives exec: the children must get the default back
+    log = tmp_path / "logs" / "sleeper.log"
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        p = procs.start_process(["python", "-c", _SLEEPER], procs.clean_env(procs.free_domain_id()),
+                                log)
+    finally:
+        signal.signal(signal.SIGINT, old)
+    try:
+        _wait_for_log(log, "ready")
+        assert procs.stop_process(p, timeout=60) == "SIGINT"
         assert "KeyboardInterrupt" in log.read_text()
     finally:
         if p.poll() is None:

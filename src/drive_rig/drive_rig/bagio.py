@@ -353,9 +353,12 @@ def install_signal_close(writer: BagWriter,
 
     The previous Python handler is called after the bag is closed (SIGINT's default raises
     ``KeyboardInterrupt``); a default disposition (``SIG_DFL``) is restored and the signal
-    re-raised, so the process ends as it would have; ``SIG_IGN`` stays ignored. A signal
-    arriving in the middle of a write or of ``close()`` is handled when that finishes, so
-    the file is never left half-written.
+    re-raised, so the process ends as it would have. A signal the process ignores
+    (``SIG_IGN``, e.g. SIGINT inherited by a job started in the background of a
+    non-interactive shell, or under ``nohup``) is left alone: it neither closes the bag nor
+    stops the process, so recording goes on (closing the bag and then ignoring the signal
+    would turn the next write into an error). A signal arriving in the middle of a write or
+    of ``close()`` is handled when that finishes, so the file is never left half-written.
 
     Call it from the main thread. With the Jazzy rclpy wheels it works installed before
     or after ``rclpy.init()`` (measured: SIGINT during ``rclpy.spin`` closes the bag, then
@@ -388,7 +391,10 @@ def install_signal_close(writer: BagWriter,
 
     try:
         for sig in signals:
-            previous[sig] = signal.getsignal(sig)
+            prev = signal.getsignal(sig)
+            if prev == signal.SIG_IGN:
+                continue   # ignored by this process: stays ignored (see above)
+            previous[sig] = prev
             signal.signal(sig, handler)
     except ValueError as exc:  # not the main thread
         for sig, prev in previous.items():

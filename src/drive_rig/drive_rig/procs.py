@@ -207,9 +207,21 @@ def start_process(
             start_new_session=True,
             pass_fds=pass_fds,
             close_fds=True,
+            preexec_fn=_default_stop_signals,
         )
     p.log_path = log_path  # type: ignore[attr-defined]
     return p
+
+
+def _default_stop_signals() -> None:
+    """In the child, before exec: SIGINT and SIGTERM back to their default disposition.
+
+    Ignored dispositions survive ``exec``: a runner started in the background of a
+    non-interactive shell (``cmd &``, CI harnesses, ``nohup``) ignores SIGINT, and so would
+    every child, which :func:`stop_process` stops with SIGINT. The children are ours to stop.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def _group_alive(pgid: int) -> bool:
