@@ -11,9 +11,12 @@ from drive_rig import procs
 
 ROOT = Path(__file__).resolve().parents[1]
 RIG = ROOT / ".venv" / "bin" / "rig"
+# How long a command may take before a test calls it hung. It bounds a hang only and never
+# judges speed: a command that takes 10 s on an idle machine can take minutes on a loaded one.
+HANG_S = 900.0
 
 
-def run_rig(args: list[str], log: Path, timeout: float = 120.0) -> tuple[int, str]:
+def run_rig(args: list[str], log: Path, timeout: float = HANG_S) -> tuple[int, str]:
     """``rig ARGS`` in a private ROS_DOMAIN_ID; returns (exit code, stdout+stderr)."""
     did = procs.free_domain_id()
     try:

@@ -10,7 +10,7 @@ pytestmark = pytest.mark.integration
 
 
 def test_bench_reports_every_measurement(tmp_path):
-    rc, out = run_rig(["bench", "--quick"], tmp_path / "bench.log", timeout=300)
+    rc, out = run_rig(["bench", "--quick"], tmp_path / "bench.log")
     assert rc == 0, out
     for label in ("ping-pong", "lockstep loop", "lockstep graph, 5 node processes",
                   "lockstep graph + recorder", "in one container process", "container + recorder process",

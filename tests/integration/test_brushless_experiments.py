@@ -18,6 +18,7 @@ from drive_rig.bagio import compare_recordings, read_bag
 from drive_rig.experiment import run_composed
 from drive_rig.graph import run_graph
 from drive_rig.scenarios import EXECUTABLES, NodeSpec, Scenario
+from tests.rigcli import HANG_S
 
 
 def _ident(tmp_path, name, **kw):
@@ -84,7 +85,7 @@ def test_brushless_nodes_in_the_graph_give_the_composed_samples(tmp_path):
         config={"dt": base.nodes["plant"].config["dt"], "theta0": 1.0})
     sc = Scenario(name=base.name, title=base.title, duration=base.duration, nodes=nodes,
                   parameters=base.parameters, analysis=base.analysis)
-    g = run_graph(sc, tmp_path / "graph", log_dir=tmp_path / "logs", timeout=300)
+    g = run_graph(sc, tmp_path / "graph", log_dir=tmp_path / "logs", timeout=HANG_S)
     assert "recorder: complete" in g.recorder_report, g.recorder_report
     rec = read_bag(tmp_path / "graph")
     for key in ("ident_str", "ident_mras", "sensorless_voltage_model", "sensorless_current_model"):
@@ -149,7 +150,7 @@ def test_sensorless_speed_loop_in_the_graph_gives_the_composed_samples(tmp_path)
     """The loop closed on the current-model estimate with the controller and the estimator as
     real ROS processes (the lag-1 estimate input crosses the graph)."""
     sc = scenarios.make("pmsm_sensorless_speed_step", estimator="current_model", duration=0.1)
-    g = run_graph(sc, tmp_path / "graph", log_dir=tmp_path / "logs", timeout=300)
+    g = run_graph(sc, tmp_path / "graph", log_dir=tmp_path / "logs", timeout=HANG_S)
     assert "recorder: complete" in g.recorder_report, g.recorder_report
     rec = read_bag(tmp_path / "graph")
     run_composed(sc, tmp_path / "composed")

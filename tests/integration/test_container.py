@@ -12,6 +12,7 @@ from drive_rig import scenarios
 from drive_rig.bagio import compare_recordings, read_bag
 from drive_rig.experiment import run_composed
 from drive_rig.graph import run_graph
+from tests.rigcli import HANG_S
 
 pytestmark = pytest.mark.integration
 
@@ -21,7 +22,7 @@ LOCKSTEP = ("phase_currents", "phase_voltages", "shaft", "clock", "voltage_comma
 
 def test_container_run_records_every_period_and_equals_the_composed_run(tmp_path):
     sc = scenarios.make("speed_step", duration=0.25)
-    g = run_graph(sc, tmp_path / "bag", log_dir=tmp_path / "logs", timeout=300, container=True)
+    g = run_graph(sc, tmp_path / "bag", log_dir=tmp_path / "logs", timeout=HANG_S, container=True)
     assert "recorder: complete" in g.recorder_report, g.recorder_report
     assert set(g.returncodes) == {"recorder", "container", *sc.nodes}
     assert all(code == 0 for code in g.returncodes.values()), g.returncodes
@@ -61,7 +62,7 @@ def test_container_refuses_a_bad_parameter_naming_the_node(tmp_path):
         argv = resolve("drive_rig", "container") + [
             f"{name}={spec.package}/{spec.executable}" for name, spec in sc.nodes.items()] + [
             "--ros-args", "--params-file", str(params)]
-        out = subprocess.run(argv, env=procs.clean_env(did), capture_output=True, text=True, timeout=120)
+        out = subprocess.run(argv, env=procs.clean_env(did), capture_output=True, text=True, timeout=HANG_S)
     finally:
         procs.release_domain_id(did)
     assert out.returncode == 2, out.stderr[-800:]

@@ -94,7 +94,7 @@ def _check_contract_json(d: dict) -> None:
 
 @pytest.mark.parametrize("name", ["clean", "bench1", "mixed", "nodesc", "vendor", "truncated", "two_joints"])
 def test_rig_inspect_foreign_bag(bags, name, tmp_path):
-    rc, log = run_rig(["inspect", str(bags[name])], tmp_path / "log.txt", timeout=60)
+    rc, log = run_rig(["inspect", str(bags[name])], tmp_path / "log.txt")
     assert rc == 0 and "Traceback" not in log, log
     assert "plant/phase_currents" in log and "geometry_msgs/msg/Vector3Stamped" in log
     if name == "truncated":
@@ -114,14 +114,14 @@ def test_rig_inspect_into_a_closed_pipe_exits_quietly(bags, tmp_path):
 
     from drive_rig import procs
 
-    from tests.rigcli import RIG
+    from tests.rigcli import HANG_S, RIG
 
     r, w = os.pipe()
     os.close(r)
     did = procs.free_domain_id()
     try:
         p = subprocess.run([str(RIG), "inspect", str(bags["clean"])], stdout=w, stderr=subprocess.PIPE,
-                           env=procs.clean_env(did), timeout=60, text=True)
+                           env=procs.clean_env(did), timeout=HANG_S, text=True)
     finally:
         os.close(w)
         procs.release_domain_id(did)
@@ -131,11 +131,11 @@ def test_rig_inspect_into_a_closed_pipe_exits_quietly(bags, tmp_path):
 
 def test_rig_inspect_csv_and_its_refusals(sig, tmp_path):
     path = write_csv(tmp_path / "run.csv", sig, FULL_COLUMNS, SIDECAR_FULL)
-    rc, log = run_rig(["inspect", str(path)], tmp_path / "log.txt", timeout=60)
+    rc, log = run_rig(["inspect", str(path)], tmp_path / "log.txt")
     assert rc == 0 and "omega_m" in log and "[N m]" in log, log
     bad = write_csv(tmp_path / "bad.csv", sig, FULL_COLUMNS,
                     {"machine": "dc", "parameters": {**SIDECAR["parameters"], "R": "2 ohm"}})
-    rc, log = run_rig(["inspect", str(bad)], tmp_path / "log2.txt", timeout=60)
+    rc, log = run_rig(["inspect", str(bad)], tmp_path / "log2.txt")
     _ok_or_refused(rc, log)
     assert rc == 2 and "parameters.R" in log
 
@@ -144,7 +144,7 @@ def test_rig_inspect_csv_and_its_refusals(sig, tmp_path):
 
 def _diagnose(rec: Path, tmp_path: Path, *extra: str) -> tuple[int, str, dict | None]:
     out = tmp_path / "d.json"
-    rc, log = run_rig(["diagnose", str(rec), "--json", str(out), *extra], tmp_path / "diag.txt", timeout=60)
+    rc, log = run_rig(["diagnose", str(rec), "--json", str(out), *extra], tmp_path / "diag.txt")
     _ok_or_refused(rc, log)
     return rc, log, (json.loads(out.read_text()) if rc == 0 else None)
 
@@ -281,7 +281,7 @@ def test_replay_a_foreign_bag_under_another_namespace_with_its_own_machine(bags,
 
     out = tmp_path / "replayed"
     rc, log = run_rig(["replay", str(bags["bench1"]), "--run", "load_torque_observer", "-o", str(out)],
-                      tmp_path / "replay.txt", timeout=90)
+                      tmp_path / "replay.txt")
     assert rc == 0 and "Traceback" not in log, log
     assert "recorder: complete" in log, log
     rec = read_bag(out)
@@ -296,7 +296,7 @@ def test_replay_a_foreign_bag_under_another_namespace_with_its_own_machine(bags,
 
 def test_replay_refuses_a_foreign_bag_without_machine(bags, tmp_path):
     rc, log = run_rig(["replay", str(bags["nodesc"]), "--run", "load_torque_observer"],
-                      tmp_path / "replay.txt", timeout=60)
+                      tmp_path / "replay.txt")
     _ok_or_refused(rc, log)
     assert rc == 2 and "names no machine" in log, log
 
@@ -306,7 +306,7 @@ def test_replay_republishes_a_foreign_namespace_under_the_rigs(bags, sig, tmp_pa
     from drive_rig.bagio import read_bag
 
     out = tmp_path / "again"
-    rc, log = run_rig(["replay", str(bags["bench1"]), "-o", str(out)], tmp_path / "replay.txt", timeout=90)
+    rc, log = run_rig(["replay", str(bags["bench1"]), "-o", str(out)], tmp_path / "replay.txt")
     assert rc == 0 and "Traceback" not in log, log
     rec = read_bag(out)
     assert rec.namespace == "/rig"

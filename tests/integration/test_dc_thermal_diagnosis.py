@@ -29,7 +29,7 @@ def test_dc_winding_heating_named_and_modelled(tmp_path):
     assert 35.0 < rise < 70.0
     assert "C_w" not in json.dumps(load_recording(bag).description)   # the truth stays out of the bag
     out = tmp_path / "d.json"
-    rc, log = run_rig(["diagnose", str(bag), "--json", str(out)], tmp_path / "log.txt", timeout=60)
+    rc, log = run_rig(["diagnose", str(bag), "--json", str(out)], tmp_path / "log.txt")
     assert rc == 0, log
     d = json.loads(out.read_text())
     assert [e["name"] for e in d["effects"]] == ["thermal_resistance"], log

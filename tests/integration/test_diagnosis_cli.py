@@ -27,7 +27,7 @@ def test_hidden_coulomb_friction_named_by_the_cli(tmp_path):
     bag = generate(case, tmp_path)
     out = tmp_path / "d.json"
     rc, log = run_rig(["diagnose", str(bag), "--json", str(out), "--report", str(tmp_path / "rep")],
-                      tmp_path / "log.txt", timeout=60)
+                      tmp_path / "log.txt")
     assert rc == 0, log
     d = json.loads(out.read_text())
     names = [e["name"] for e in d["effects"]]
@@ -48,7 +48,7 @@ def test_seed002_datasheet_model_points_to_back_emf_inconsistency(tmp_path):
     bag = generate(_case([], {}, {}, idx=1) | {"nominal_overrides": {}}, tmp_path)
     out = tmp_path / "s.json"
     rc, log = run_rig(["diagnose", str(bag), "--model", str(MACHINE_DIR / "festo_emms_as_70_seed.yaml"),
-                       "--json", str(out)], tmp_path / "log.txt", timeout=60)
+                       "--json", str(out)], tmp_path / "log.txt")
     assert rc == 0, log
     d = json.loads(out.read_text())
     emf = [e for e in d["effects"] if e["name"] == "back_emf_error"]
@@ -79,7 +79,7 @@ def test_saturated_pmsm_from_the_plant_named_saturation(tmp_path):
     desc = load_recording(bag).description                     # the nominal model only
     assert "i_sat" not in json.dumps(desc) and desc["machine"]["parameters"]["Lq"] == pytest.approx(P.Lq * 0.98)
     out = tmp_path / "sat.json"
-    rc, log = run_rig(["diagnose", str(bag), "--json", str(out)], tmp_path / "log.txt", timeout=60)
+    rc, log = run_rig(["diagnose", str(bag), "--json", str(out)], tmp_path / "log.txt")
     assert rc == 0, log
     d = json.loads(out.read_text())
     assert [e["name"] for e in d["effects"]] == ["saturation"], log

@@ -12,6 +12,7 @@ from drive_rig import scenarios
 from drive_rig.bagio import compare_recordings, read_bag
 from drive_rig.experiment import run_composed
 from drive_rig.graph import run_graph
+from tests.rigcli import HANG_S
 
 pytestmark = pytest.mark.integration
 
@@ -25,7 +26,7 @@ def _statuses(rec):
 def speed_step_graph(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("speed_step")
     sc = scenarios.make("speed_step", duration=0.25)
-    g = run_graph(sc, tmp / "bag", log_dir=tmp / "logs", timeout=300)
+    g = run_graph(sc, tmp / "bag", log_dir=tmp / "logs", timeout=HANG_S)
     return sc, g, tmp
 
 
@@ -75,7 +76,7 @@ def test_replay_reproduces_the_recorded_estimator_output(speed_step_graph, tmp_p
 
 def test_protection_trips_on_sustained_overload_and_not_on_a_short_one(tmp_path):
     sustained = scenarios.make("overload", duration=1.2)
-    g = run_graph(sustained, tmp_path / "sustained", log_dir=tmp_path / "l1", timeout=300)
+    g = run_graph(sustained, tmp_path / "sustained", log_dir=tmp_path / "l1", timeout=HANG_S)
     assert "recorder: complete" in g.recorder_report
     rec = read_bag(tmp_path / "sustained")
     lim = rec.topic("protection_limits")
@@ -87,7 +88,7 @@ def test_protection_trips_on_sustained_overload_and_not_on_a_short_one(tmp_path)
     assert np.max(np.abs(cur.x)) > 1.1 * rated
 
     short = scenarios.make("repeated_overload", duration=0.6, period=1.0, width=0.1)
-    g = run_graph(short, tmp_path / "short", log_dir=tmp_path / "l2", timeout=300)
+    g = run_graph(short, tmp_path / "short", log_dir=tmp_path / "l2", timeout=HANG_S)
     rec = read_bag(tmp_path / "short")
     lim = rec.topic("protection_limits")
     assert np.all(lim.x > rated * 1.0001), "one short overload must not trip"
@@ -98,7 +99,7 @@ def test_watchdog_puts_the_rig_in_safe_state_when_the_controller_dies(tmp_path):
     sc = scenarios.make("speed_step", duration=2.0, speed=150.0)
     # the controller process crashes (SIGKILL, by its own hand so that it happens in the
     # run and not during discovery on a loaded machine) at t = 0.5 s
-    g = run_graph(sc, tmp_path / "bag", log_dir=tmp_path / "logs", timeout=300,
+    g = run_graph(sc, tmp_path / "bag", log_dir=tmp_path / "logs", timeout=HANG_S,
                   node_overrides={"controller": {"kill_at": 0.5}})
     assert g.returncodes["controller"] == -signal.SIGKILL
     rec = read_bag(tmp_path / "bag")
@@ -123,7 +124,7 @@ def test_watchdog_puts_the_rig_in_safe_state_when_the_controller_dies(tmp_path):
 
 def test_nan_command_is_refused_and_trips_the_protection(tmp_path):
     sc = scenarios.make("speed_step", duration=0.2)
-    g = run_graph(sc, tmp_path / "bag", log_dir=tmp_path / "logs", timeout=300,
+    g = run_graph(sc, tmp_path / "bag", log_dir=tmp_path / "logs", timeout=HANG_S,
                   node_overrides={"controller": {"inject_nan_at": 0.1}})
     assert "recorder: complete" in g.recorder_report, g.recorder_report
     rec = read_bag(tmp_path / "bag")

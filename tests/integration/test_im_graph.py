@@ -8,6 +8,7 @@ from drive_rig import scenarios
 from drive_rig.bagio import compare_recordings, read_bag
 from drive_rig.experiment import run_composed
 from drive_rig.graph import run_graph
+from tests.rigcli import HANG_S
 
 pytestmark = pytest.mark.integration
 
@@ -16,7 +17,7 @@ RPM = 2 * np.pi / 60
 
 def test_sensorless_irfoc_graph_reaches_the_reference_and_matches_composed(tmp_path):
     sc = scenarios.make("im_speed_step", duration=0.9)
-    g = run_graph(sc, tmp_path / "graph", log_dir=tmp_path / "logs", timeout=300)
+    g = run_graph(sc, tmp_path / "graph", log_dir=tmp_path / "logs", timeout=HANG_S)
     assert "recorder: complete" in g.recorder_report, g.recorder_report
     rec = read_bag(tmp_path / "graph")
     shaft = rec.topic("shaft")

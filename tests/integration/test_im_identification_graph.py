@@ -9,6 +9,7 @@ from drive_rig.analysis import analyse
 from drive_rig.bagio import compare_recordings, read_bag
 from drive_rig.experiment import run_composed
 from drive_rig.graph import run_graph
+from tests.rigcli import HANG_S
 
 FAST = {"repeats": 3, "t_ramp": 0.25, "t_settle_noload": 0.3, "t_settle_locked": 0.3,
         "dc_tolerance": 4e-3, "t_dc_check": 0.04, "t_dc_record": 0.02}
@@ -17,7 +18,7 @@ FAST = {"repeats": 3, "t_ramp": 0.25, "t_settle_noload": 0.3, "t_settle_locked":
 @pytest.mark.integration
 def test_identification_node_in_the_graph_gives_the_composed_result(tmp_path):
     sc = scenarios.make("im_identification", duration=2.6, **FAST)
-    g = run_graph(sc, tmp_path / "graph", log_dir=tmp_path / "logs", timeout=300)
+    g = run_graph(sc, tmp_path / "graph", log_dir=tmp_path / "logs", timeout=HANG_S)
     assert "recorder: complete" in g.recorder_report, g.recorder_report
     found = analyse(sc, tmp_path / "graph")
     assert found["ok"], found["lines"]

@@ -11,6 +11,7 @@ from drive_rig.analysis import analyse
 from drive_rig.bagio import compare_recordings, read_bag
 from drive_rig.experiment import run_composed
 from drive_rig.graph import run_graph
+from tests.rigcli import HANG_S
 
 EPS = 0.3
 
@@ -43,7 +44,7 @@ def test_skew_observer_is_less_sensitive_to_rotor_resistance_than_the_current_mo
 @pytest.mark.integration
 def test_im_observer_node_in_the_graph_gives_the_composed_samples(tmp_path):
     sc = scenarios.make("im_observers", duration=0.3)
-    g = run_graph(sc, tmp_path / "graph", log_dir=tmp_path / "logs", timeout=300)
+    g = run_graph(sc, tmp_path / "graph", log_dir=tmp_path / "logs", timeout=HANG_S)
     assert "recorder: complete" in g.recorder_report, g.recorder_report
     rec = read_bag(tmp_path / "graph")
     assert rec.has("rotor_flux_estimate") and rec.has("mras_estimate")
@@ -98,7 +99,7 @@ def test_irfoc_on_the_mras_with_prbs_in_the_graph_gives_the_composed_samples(tmp
     same sequence in both runs."""
     sc = scenarios.make("im_observers", duration=0.3, speed_source="mras", prbs_amplitude=1.0,
                         prbs_period=0.01, adapt_Rr=True)
-    g = run_graph(sc, tmp_path / "graph", log_dir=tmp_path / "logs", timeout=300)
+    g = run_graph(sc, tmp_path / "graph", log_dir=tmp_path / "logs", timeout=HANG_S)
     assert "recorder: complete" in g.recorder_report, g.recorder_report
     rec = read_bag(tmp_path / "graph")
     run_composed(sc, tmp_path / "composed")

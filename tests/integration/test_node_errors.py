@@ -10,13 +10,13 @@ from pathlib import Path
 
 import pytest
 
-from tests.rigcli import run_rig
+from tests.rigcli import HANG_S, run_rig
 
 pytestmark = pytest.mark.integration
 
 ROOT = Path(__file__).resolve().parents[2]
 RIG = ROOT / ".venv" / "bin" / "rig"
-TIMEOUT_S = 60.0
+TIMEOUT_S = HANG_S
 
 
 def _run_rig(args: list[str], log: Path) -> tuple[int, str]:

@@ -31,7 +31,9 @@ pytestmark = pytest.mark.integration
 ROOT = Path(__file__).resolve().parents[2]
 RIG = ROOT / ".venv" / "bin" / "rig"
 DOC = ROOT / "docs" / "running-nodes.md"
-PLANT_TIMEOUT_S = 90.0
+# bounds that catch a hung process; they do not judge speed (a loaded machine is slow)
+PLANT_TIMEOUT_S = 600.0
+STOP_TIMEOUT_S = 60.0       # SIGINT to exit: a node acknowledges its samples, then goes
 
 LOOP_TOPICS = ("clock", "phase_currents", "phase_voltages", "shaft", "voltage_command",
                "current_reference", "protection_limits", "load_torque_estimate")
@@ -101,8 +103,8 @@ def _run_by_hand(commands: list[list[str]], cwd: Path) -> dict:
         for p in nodes.values():
             procs.interrupt(p)                      # Ctrl-C in terminals 3 to 6
         for role, p in nodes.items():
-            stopped[role] = procs.stop_process(p, timeout=5.0)
-        stopped["recorder"] = procs.stop_process(started["recorder"], timeout=15.0)   # terminal 1
+            stopped[role] = procs.stop_process(p, timeout=STOP_TIMEOUT_S)
+        stopped["recorder"] = procs.stop_process(started["recorder"], timeout=STOP_TIMEOUT_S)   # terminal 1
     finally:
         for p in started.values():
             if p.poll() is None:
@@ -182,7 +184,7 @@ def test_container_run_with_the_parameter_file(tmp_path):
             if time.monotonic() > deadline:
                 pytest.fail(f"the container did not finish:\n{procs.read_log_tail(box, 1500)}")
             time.sleep(0.05)
-        stopped = procs.stop_process(rec_p, timeout=15.0)
+        stopped = procs.stop_process(rec_p, timeout=STOP_TIMEOUT_S)
     finally:
         for p in (rec_p, box):
             if p.poll() is None:

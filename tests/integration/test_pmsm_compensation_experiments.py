@@ -22,6 +22,7 @@ from drive_rig.bagio import compare_recordings, read_bag
 from drive_rig.experiment import run_composed, run_experiment
 from drive_rig.graph import run_graph
 from drive_rig.pmsm_analysis import analyse_bag, compare_cogging, compare_ripple, compare_spectra
+from tests.rigcli import HANG_S
 
 pytestmark = pytest.mark.integration
 
@@ -107,7 +108,7 @@ def test_compensated_controller_as_nodes_with_the_estimator_over_topics(tmp_path
     sc = scenarios.make("pmsm_spectra", compensation=True, cogging=True, duration=0.08)
     ctrl = sc.nodes["controller"].config
     assert ctrl["torque_control"] == "feedback_linearising" and ctrl["cogging_compensation"]
-    g = run_graph(sc, tmp_path / "graph", log_dir=tmp_path / "logs", timeout=300)
+    g = run_graph(sc, tmp_path / "graph", log_dir=tmp_path / "logs", timeout=HANG_S)
     assert "recorder: complete" in g.recorder_report, g.recorder_report
     rec = read_bag(tmp_path / "graph")
     cur, q = rec.topic("phase_currents"), rec.topic("flux_coefficients_q")

@@ -13,6 +13,7 @@ from drive_rig import scenarios
 from drive_rig.bagio import compare_recordings, read_bag
 from drive_rig.experiment import run_composed, run_experiment
 from drive_rig.graph import run_graph
+from tests.rigcli import HANG_S
 
 pytestmark = pytest.mark.integration
 
@@ -34,7 +35,7 @@ def test_flux_estimates_converge_to_the_plant_fig3(tmp_path):
 
 def test_flux_estimator_graph_publishes_every_period_and_matches_composed(tmp_path):
     sc = scenarios.make("pmsm_flux_estimation", duration=0.1)
-    g = run_graph(sc, tmp_path / "graph", log_dir=tmp_path / "logs", timeout=300)
+    g = run_graph(sc, tmp_path / "graph", log_dir=tmp_path / "logs", timeout=HANG_S)
     assert "recorder: complete" in g.recorder_report, g.recorder_report
     rec = read_bag(tmp_path / "graph")
     cur = rec.topic("phase_currents")

@@ -8,13 +8,14 @@ from drive_rig import scenarios
 from drive_rig.bagio import compare_recordings, read_bag
 from drive_rig.experiment import run_composed
 from drive_rig.graph import run_graph
+from tests.rigcli import HANG_S
 
 pytestmark = pytest.mark.integration
 
 
 def test_pmsm_foc_graph_reaches_the_reference_and_matches_composed(tmp_path):
     sc = scenarios.make("pmsm_speed_step", duration=0.3)
-    g = run_graph(sc, tmp_path / "graph", log_dir=tmp_path / "logs", timeout=300)
+    g = run_graph(sc, tmp_path / "graph", log_dir=tmp_path / "logs", timeout=HANG_S)
     assert "recorder: complete" in g.recorder_report, g.recorder_report
     rec = read_bag(tmp_path / "graph")
     shaft = rec.topic("shaft")

@@ -12,6 +12,17 @@ from drive_rig.bagio import read_bag
 pytestmark = pytest.mark.integration
 
 
+def _wait_for_log(path: Path, text: str, proc, timeout: float = 300.0) -> None:
+    """Until ``text`` is in the log (the bound only catches a hung process)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if path.exists() and text in path.read_text(errors="replace"):
+            return
+        assert proc.poll() is None, f"exited with {proc.returncode}:\n{path.read_text(errors='replace')}"
+        time.sleep(0.05)
+    pytest.fail(f"{path.name}: no {text!r} within {timeout:.0f} s")
+
+
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_recorder_closes_the_bag_on_a_signal(tmp_path, sig):
     did = procs.free_domain_id()
@@ -23,6 +34,9 @@ def test_recorder_closes_the_bag_on_a_signal(tmp_path, sig):
         rec = procs.start_process([procs.python_executable(), "-m", "drive_rig.cli", "record",
                                    "-o", str(bag), "--description", str(desc)],
                                   env, tmp_path / "recorder.log")
+        # the recorder's subscriptions exist once it says so; the replay then waits for them
+        # to match (its match_timeout) before it publishes
+        _wait_for_log(tmp_path / "recorder.log", "recording ", rec)
         # something to record: the committed reference bag, republished
         ref = Path(__file__).resolve().parents[2] / "bags" / "reference" / "load_step"
         rp = procs.start_process([procs.python_executable(), "-m", "drive_rig.cli", "replay", str(ref),
@@ -30,9 +44,10 @@ def test_recorder_closes_the_bag_on_a_signal(tmp_path, sig):
                                  env, tmp_path / "replay.log")
         rp.wait(timeout=120)
         assert rp.returncode == 0, (tmp_path / "replay.log").read_text()
-        time.sleep(1.0)
+        # the replay exited once every sample was acknowledged: they are in the recorder's
+        # queue, and the recorder writes what is queued before it closes (no sleep needed)
         rec.send_signal(sig)
-        rec.wait(timeout=30)
+        rec.wait(timeout=120)
         out = (tmp_path / "recorder.log").read_text()
         assert "recorder: " in out and "Traceback" not in out, out
         r = read_bag(bag)

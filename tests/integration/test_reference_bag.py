@@ -16,6 +16,7 @@ import pytest
 from drive_core.topics import TOPICS
 from tests.rigcli import run_rig
 from drive_rig.bagio import BagWriter, compare_recordings, iter_raw, read_bag
+from tests.rigcli import HANG_S
 
 pytestmark = pytest.mark.integration
 
@@ -82,7 +83,7 @@ def test_replayed_observer_reproduces_the_recorded_estimate_exactly(rec, tmp_pat
     from drive_rig.replay import replay
 
     out = tmp_path / "r"
-    summary = replay(BAG, run_nodes=["load_torque_observer"], out=out, timeout=120.0)
+    summary = replay(BAG, run_nodes=["load_torque_observer"], out=out, timeout=HANG_S)
     assert "recorder: complete" in summary, summary
     again = read_bag(out)
     assert again.description.get("replayed_nodes") == ["load_torque_observer"]

@@ -21,6 +21,7 @@ from drive_core import topics
 from drive_core.errors import BagError, InputError, ParameterError
 from drive_core.machines import MACHINE_DIR
 from drive_rig import bagio
+from tests.rigcli import HANG_S
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -441,7 +442,7 @@ def test_killed_writer_leaves_salvageable_bag(tmp_path):
         os._exit(9)  # no close, no finalizers
     """
     p = _run_child(code, str(tmp_path / "killed"))
-    _, err = p.communicate(timeout=120)
+    _, err = p.communicate(timeout=HANG_S)
     assert p.returncode == 9, err
     assert not (tmp_path / "killed" / "metadata.yaml").exists()
     with pytest.warns(bagio.BagWarning, match="not closed.*count unknown"):
@@ -464,7 +465,7 @@ def test_unhandled_exception_still_closes_bag(tmp_path):
         raise RuntimeError("controller diverged")
     """
     p = _run_child(code, str(tmp_path / "exc"))
-    _, err = p.communicate(timeout=120)
+    _, err = p.communicate(timeout=HANG_S)
     assert p.returncode == 1 and "controller diverged" in err
     with warnings.catch_warnings():
         warnings.simplefilter("error", bagio.BagWarning)
@@ -498,7 +499,7 @@ def test_signal_closes_bag_and_chains(tmp_path, sig):
     p = _run_child(SIGNAL_CHILD, str(tmp_path / "sig"))
     assert p.stdout.readline().strip() == "ready"
     p.send_signal(sig)
-    out, err = p.communicate(timeout=120)
+    out, err = p.communicate(timeout=HANG_S)
     if sig == signal.SIGINT:
         # the previous handler (Python's default) ran after the close: KeyboardInterrupt
         assert p.returncode == 3, err
@@ -540,7 +541,7 @@ def test_an_ignored_sigint_leaves_the_bag_open_and_sigterm_still_closes_it(tmp_p
     p.send_signal(signal.SIGINT)
     assert p.stdout.readline().split() == ["still", "writing", "False"]
     p.send_signal(signal.SIGTERM)
-    _, err = p.communicate(timeout=120)
+    _, err = p.communicate(timeout=HANG_S)
     assert p.returncode == -signal.SIGTERM, err
     with warnings.catch_warnings():
         warnings.simplefilter("error", bagio.BagWarning)

@@ -26,6 +26,7 @@ from drive_diagnosis.fit import Selector
 from drive_diagnosis.im_equations import IMNominal, IMVariation
 from drive_diagnosis.signals import DriveSignals, NominalModel, clarke
 from tests.exact_im import ExactIM
+from tests.rigcli import HANG_S
 
 DT = 2e-4
 IM = "aeg_eam90sy4"
@@ -263,7 +264,7 @@ def test_rig_diagnose_names_the_deep_bar_of_an_im_recording(tmp_path):
     bag = generate(case, tmp_path)
     js = tmp_path / "d.json"
     r = subprocess.run(_rig() + ["diagnose", str(bag), "--json", str(js)], capture_output=True,
-                       text=True, timeout=120)
+                       text=True, timeout=HANG_S)
     assert r.returncode == 0, r.stderr[-2000:]
     d = json.loads(js.read_text())
     assert d["machine"] == "induction"
@@ -274,6 +275,6 @@ def test_rig_diagnose_names_the_deep_bar_of_an_im_recording(tmp_path):
     # the updated model (machine file + extras) reproduces the recording: nothing missing
     js2 = tmp_path / "d2.json"
     r = subprocess.run(_rig() + ["diagnose", str(bag), "--model", str(js.with_suffix(".model.yaml")),
-                                 "--json", str(js2)], capture_output=True, text=True, timeout=120)
+                                 "--json", str(js2)], capture_output=True, text=True, timeout=HANG_S)
     assert r.returncode == 0, r.stderr[-2000:]
     assert json.loads(js2.read_text())["effects"] == []

@@ -36,6 +36,9 @@ from .bagio import BagWriter
 from .recording_report import completeness
 
 
+DRAIN_QUIET_S = 0.25   # on stop: nothing delivered for this long means the queue is empty
+
+
 def header_stamp_ns(raw: bytes) -> int:
     """Stamp [ns] of a CDR message that starts with a builtin_interfaces/Time (Header, Clock)."""
     little = raw[1] == 1
@@ -106,14 +109,27 @@ class RecorderNode(Node):
         return dict(totals)
 
     def finish(self, executor) -> int:
-        """Drain until written matches published, record the comparison, close the bag."""
-        end = time.monotonic() + self.drain_timeout
-        while time.monotonic() < end:
+        """Drain until written matches published, record the comparison, close the bag.
+
+        Whatever the counts say, what the transport has already delivered is written: the
+        drain goes on until nothing has arrived for ``DRAIN_QUIET_S`` (a publisher without
+        ``/diagnostics`` counts, such as a replay that waited for its samples to be
+        acknowledged and exited, has no count to wait for; its last samples may still be in
+        this reader's queue when the signal comes).
+        """
+        now = time.monotonic()
+        end = now + self.drain_timeout
+        n_seen, quiet_from = sum(self.written.values()), now
+        while now < end:
             ok, _ = completeness(self.published_totals(), dict(self.written),
                                  self.expected_nodes, self.final_from)
-            if ok:
+            n = sum(self.written.values())
+            if n != n_seen:
+                n_seen, quiet_from = n, now
+            if ok and now - quiet_from >= DRAIN_QUIET_S:
                 break
             executor.spin_once(timeout_sec=0.05)
+            now = time.monotonic()
         ok, report = completeness(self.published_totals(), dict(self.written),
                                   self.expected_nodes, self.final_from)
         self.writer.set_custom_data("rig.recording", yaml.safe_dump(report, sort_keys=True))

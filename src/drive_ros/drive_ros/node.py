@@ -117,6 +117,11 @@ class StageNode(Node):
         self.wait_started = None
         self.t_ns = 0
         self.wall0 = None
+        # (k, wall time) of the master's first period by which every required input had
+        # delivered once: the graph is up (first samples between new processes can take
+        # seconds); paced mode starts its clock there, and the finished line reports the rate
+        # from there as well as the whole run's
+        self._graph_up: tuple[int, float] | None = None
         if master:
             if self.shell["pace"] not in ("lockstep", "realtime"):
                 raise ParameterError(f"{self.get_name()}.pace: lockstep or realtime, got {self.shell['pace']!r}")
@@ -268,6 +273,9 @@ class StageNode(Node):
         if self.kill_at_ns is not None and t_k >= self.kill_at_ns:
             os.kill(os.getpid(), signal.SIGKILL)   # a crash: no final counts, nothing flushed
         self.wait_started = None
+        if self._graph_up is None and self.master and all(
+                spec.key in self.latest for spec in self.inputs if not spec.optional):
+            self._graph_up = (self.k, time.monotonic())
         outputs = self.step_stage(t_k, inputs)
         t_out = t_k + self._dt_ns if self.stage.leading else t_k
         self._publish_outputs(t_out, outputs)
@@ -292,9 +300,14 @@ class StageNode(Node):
                            else self.health[1])
             wall = time.monotonic() - (self.wall0 or time.monotonic())
             rate = self.k / wall if wall > 0 else float("nan")
+            up = ""
+            if self._graph_up is not None and self.k > self._graph_up[0]:
+                k_up, wall_up = self._graph_up
+                up = (f" ({(self.k - k_up) / (time.monotonic() - wall_up):.1f} periods/s from period "
+                      f"{k_up}, once every input had delivered)")
             self.publish_diagnostics()
             self.get_logger().info(f"finished: {self.k} periods, t = {t_k * 1e-9:.6f} s, "
-                                   f"{wall:.3f} s wall, {rate:.1f} periods/s")
+                                   f"{wall:.3f} s wall, {rate:.1f} periods/s{up}")
             if self.shell["exit_on_finish"]:
                 self.done = True
             return True
@@ -333,10 +346,17 @@ class StageNode(Node):
     # its own inputs have come (a command applied late or held over several periods would
     # destabilise the current loop); an input that stays away past ``input_timeout`` is
     # declared lost as in lockstep. If the graph cannot keep up, simulated time stretches.
+    # The clock starts once every required input of this node has delivered a first sample: until
+    # then each period is due as soon as it is complete, because the first sample of a new
+    # writer-reader pair can take seconds (ros-on-pypi.md: median 1.6 s), which is the graph
+    # coming up, not its pace; counted, a run that then kept up exactly was "behind" from its
+    # first periods.
     def _realtime_tick(self) -> None:
         if not self.ready or self.finished:
             return
-        due = int((time.monotonic() - self.wall0) * self.shell["real_time_factor"] / self.stage.dt)
+        rate = self.shell["real_time_factor"] / self.stage.dt      # periods per wall second
+        now = time.monotonic()
+        due = int((now - self.wall0) * rate) if self._graph_up is not None else self.k + 1
         if self.k >= due:
             return
         t_k = self._period_stamp(self.k)
@@ -346,9 +366,13 @@ class StageNode(Node):
         missing = [m for m in self.stage.missing(self.k, avail) if m not in self.lost]
         if missing:
             if self.wait_started is None:
-                self.wait_started = (time.monotonic(), tuple(missing))
+                self.wait_started = (now, tuple(missing))
             return   # this period's inputs are still on their way: the next tick or input retries
         inputs = {spec.key: avail.get(spec.key, self.latest.get(spec.key)) for spec in self.inputs}
+        if self._graph_up is None:
+            # period k is due now, k + 1 one period later (_do_step decides whether the graph
+            # is up from this period on)
+            self.wall0 = now - self.k / rate
         self._do_step(t_k, inputs)
         if due - self.k > 10 and self.health[0] == OK:
             self.health = (WARN, f"cannot keep up with real time: {due - self.k} periods behind")
