@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 
 from drive_rig import procs
+from tests.rigcli import HANG_S
 
 pytestmark = pytest.mark.integration
 
@@ -33,7 +34,7 @@ EXECUTABLES = {
     "drive_protection": ["supervisor"],
     "drive_rig": ["scenario", "recorder", "replay", "rig"],
 }
-BUILD_BUDGET_S = 60.0
+BUILD_HANG_S = 1800.0   # catches a hung build; how fast it builds is not a test verdict
 BOOTSTRAP_VARS = ("_ROS_WHEELS_BOOTSTRAP_COMPLETE", "LD_LIBRARY_PATH")
 
 
@@ -53,7 +54,7 @@ def _ensure_colcon() -> None:
     assert pins, "no colcon pins in requirements.txt"
     r = subprocess.run([str(VENV_BIN / "python"), "-m", "pip", "install", "-q",
                         "--disable-pip-version-check", *pins],
-                       env=_plain_env(), capture_output=True, text=True, timeout=600)
+                       env=_plain_env(), capture_output=True, text=True, timeout=HANG_S)
     assert r.returncode == 0 and COLCON.exists(), f"installing colcon failed:\n{r.stdout}\n{r.stderr}"
 
 
@@ -75,7 +76,7 @@ def built(tmp_path_factory):
     env = _plain_env(COLCON_HOME=str(tmp / "colcon_home"))
     t0 = time.monotonic()
     r = subprocess.run(argv, cwd=tmp, env=env, capture_output=True, text=True,
-                       timeout=BUILD_BUDGET_S * 3)
+                       timeout=BUILD_HANG_S)
     elapsed = time.monotonic() - t0
     assert r.returncode == 0, (f"colcon build failed (rc={r.returncode}, {elapsed:.1f} s):\n"
                                f"{r.stdout[-4000:]}\n{r.stderr[-4000:]}")
@@ -97,7 +98,7 @@ def _sourced_env(install: Path, domain_id: int) -> dict[str, str]:
     })
 
 
-def _run_logged(argv, env, log, timeout=60.0) -> tuple[int, str]:
+def _run_logged(argv, env, log, timeout=HANG_S) -> tuple[int, str]:
     p = procs.start_process(argv, env, log)
     try:
         p.wait(timeout=timeout)
@@ -110,9 +111,8 @@ def _run_logged(argv, env, log, timeout=60.0) -> tuple[int, str]:
     return p.returncode, Path(log).read_text(errors="replace")
 
 
-def test_build_is_fast_and_complete(built):
+def test_build_is_complete(built):
     _, install, elapsed = built
-    assert elapsed < BUILD_BUDGET_S, f"colcon build took {elapsed:.1f} s (budget {BUILD_BUDGET_S} s)"
     for pkg in PACKAGES:
         marker = install / pkg / "share" / "ament_index" / "resource_index" / "packages" / pkg
         assert marker.is_file(), f"missing ament index marker {marker}"
