@@ -162,9 +162,10 @@ def run_graph(scenario: Scenario, bag: Path | None, log_dir: Path | None = None,
         for p in nodes.values():
             procs.interrupt(p)
         for name, p in nodes.items():
-            result.stopped_with[name] = procs.stop_process(p, timeout=5.0)
+            result.stopped_with[name] = procs.stop_process(p, timeout=procs.NODE_STOP_GRACE_S)
         if "recorder" in started:
-            result.stopped_with["recorder"] = procs.stop_process(started["recorder"], timeout=15.0)
+            result.stopped_with["recorder"] = procs.stop_process(started["recorder"],
+                                                                 timeout=procs.RECORDER_STOP_GRACE_S)
         for name, p in started.items():
             result.returncodes[name] = p.returncode
         for name, h in host.items() if container else ():

@@ -252,6 +252,16 @@ def interrupt(p: subprocess.Popen) -> None:
         _signal_group(p, signal.SIGINT)
 
 
+
+# After SIGINT a node handles what it has received, waits (up to 4 s, node.on_shutdown) for its
+# samples to be acknowledged and publishes its final counts; the recorder drains (up to its
+# drain_timeout) and closes the bag. Escalating to SIGTERM loses those counts, so the grace is
+# generous: on a loaded machine the same work takes several times longer. A process that
+# exits sooner is not waited for.
+NODE_STOP_GRACE_S = 30.0
+RECORDER_STOP_GRACE_S = 60.0
+
+
 def stop_process(p: subprocess.Popen, timeout: float = 5.0) -> str:
     """Stop a process started with :func:`start_process` and its process group.
 

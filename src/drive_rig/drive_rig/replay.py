@@ -215,7 +215,7 @@ def replay(bag: Path, run_nodes: list[str] | None = None, out: Path | None = Non
         if "replay" in started:
             procs.stop_process(started["replay"], timeout=5.0)
         if "recorder" in started:
-            procs.stop_process(started["recorder"], timeout=15.0)
+            procs.stop_process(started["recorder"], timeout=procs.RECORDER_STOP_GRACE_S)
         if lease:
             procs.release_domain_id(did)
     lines = [f"replayed {bag} ({', '.join(keys)}) in {time.monotonic() - t0:.1f} s"]
