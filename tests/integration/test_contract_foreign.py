@@ -66,10 +66,10 @@ def bags(sig, tmp_path_factory):
     return out
 
 
-def _ok_or_refused(rc: int, log: str) -> None:
+def _ok_or_refused(rc: int, log: str, refused: int = 2) -> None:
     assert "Traceback" not in log, log
-    assert rc in (0, 2), f"exit {rc}:\n{log}"
-    if rc == 2:
+    assert rc in (0, refused), f"exit {rc}:\n{log}"
+    if rc == refused:
         lines = [x for x in log.splitlines() if x.strip()]
         assert len(lines) == 1 and lines[0].startswith("rig: error: "), log
 
@@ -142,11 +142,24 @@ def test_rig_inspect_csv_and_its_refusals(sig, tmp_path):
 
 # -- rig diagnose --------------------------------------------------------------------------------
 
+NOT_ANALYSED = 3    # rig diagnose's exit status for a recording it could not analyse
+
+
 def _diagnose(rec: Path, tmp_path: Path, *extra: str) -> tuple[int, str, dict | None]:
+    """``rig diagnose``: (exit status, log, JSON). A refusal is exit 3 with one error line and
+    a JSON of status not_analysed that gives the reason and has no effects list."""
     out = tmp_path / "d.json"
+    if out.exists():
+        out.unlink()
     rc, log = run_rig(["diagnose", str(rec), "--json", str(out), *extra], tmp_path / "diag.txt")
-    _ok_or_refused(rc, log)
-    return rc, log, (json.loads(out.read_text()) if rc == 0 else None)
+    _ok_or_refused(rc, log, refused=NOT_ANALYSED)
+    d = json.loads(out.read_text())
+    if rc == 0:
+        assert d["status"] == "analysed", d
+    else:
+        assert d["status"] == "not_analysed" and d["reason"] and "effects" not in d, d
+        assert d["reason"] in log, (d["reason"], log)
+    return rc, log, d
 
 
 @pytest.mark.slow
@@ -189,16 +202,16 @@ def test_diagnose_names_a_hidden_inertia_error_in_the_contract_vocabulary(tmp_pa
 @pytest.mark.slow
 def test_diagnose_refusals_name_the_problem(sig, bags, tmp_path):
     rc, log, _ = _diagnose(bags["nodesc"], tmp_path)
-    assert rc == 2 and "--model" in log
+    assert rc == NOT_ANALYSED and "--model" in log
     side = tmp_path / "machine.yaml"
     side.write_text(yaml.safe_dump(SIDECAR))
     rc, log, d = _diagnose(bags["nodesc"], tmp_path, "--model", str(side))
     assert rc == 0 and d["effects"] == [], log
     rc, log, _ = _diagnose(bags["nan_many"], tmp_path)
-    assert rc == 2 and "NaN" in log and "ia" in log
+    assert rc == NOT_ANALYSED and "NaN" in log and "ia" in log
     path = write_csv(tmp_path / "noi.csv", sig, ("t", "omega_m", "va_ref"))
     rc, log, _ = _diagnose(path, tmp_path)
-    assert rc == 2 and "missing signal" in log and "ia" in log
+    assert rc == NOT_ANALYSED and "missing signal" in log and "ia" in log
     rc, log, _ = _diagnose(bags["truncated"], tmp_path)          # 0.6 s salvaged: diagnosed
     assert rc == 0, log
 
@@ -227,7 +240,7 @@ def test_diagnose_without_the_load_command_does_not_invent_physics(sig, tmp_path
     and why (a load left out would be named as missing physics), not diagnosed as zero load."""
     path = write_csv(tmp_path / "noload.csv", sig, ("t", "ia", "va_ref", "theta_m", "omega_m"))
     rc, log, d = _diagnose(path, tmp_path)
-    assert rc == 2, d
+    assert rc == NOT_ANALYSED, d
     assert "missing signal: load-torque command torque_load_cmd" in log and "mechanical equation" in log, log
 
 

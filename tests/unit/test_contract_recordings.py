@@ -685,3 +685,24 @@ def test_pmsm_nominal_model_is_what_the_sidecar_or_model_file_says(sig, tmp_path
     own = write_bag(tmp_path / "own", contract_streams(s) + [description_stream(
         {"machine": SIDECAR_PMSM, "nodes": {"plant": {"parameters": {"harmonics": False, "cogging": False}}}})])
     assert nominal_model(read_bag(own)).extras.thermal == grcar_pmac_extras().thermal
+
+
+def test_a_sidecar_as_a_user_writes_it_nameplate_timing_and_no_electrical_parameters(sig, tmp_path):
+    """Contract: nameplate keys a tool does not know are reported, not refused; a
+    current-controlled drive's sidecar gives only what the mechanical path uses; the
+    ``timing:`` block belongs to the recording, not the machine."""
+    side = {"machine": "dc", "parameters": {"Kt": 0.5, "J": 2.0e-4, "B": 1.0e-4},
+            "rated": {"T": 2.0, "P": 90.0, "f": 50.0, "IP": "54"},
+            "timing": {"control_period": 1.0e-4, "voltage_ref_delay": 1.0}}
+    path = write_csv(tmp_path / "cc.csv", sig, ("t", "ia", "theta_m", "torque_load_cmd"), side)
+    rec = read_csv(path)
+    m = rec.machine
+    assert m.unknown == ("R", "L", "Ke") and m.parameters.Kt == 0.5
+    assert m.rated.P == 90.0 and m.rated.other == {"IP": "54"}
+    assert rec.timing.voltage_ref_delay == 1.0 and rec.timing.control_period == 1.0e-4
+    bad = dict(side, timing={"voltage_ref_delay": -2})
+    with pytest.raises(ParameterError, match="timing.voltage_ref_delay"):
+        read_csv(write_csv(tmp_path / "bad.csv", sig, ("t", "ia"), bad))
+    # a bag's description may carry the same block
+    bag = write_bag(tmp_path / "b", contract_streams(sig) + [description_stream({**SIDECAR, "timing": {"voltage_ref_delay": 0.5}})])
+    assert read_bag(bag).timing.voltage_ref_delay == 0.5

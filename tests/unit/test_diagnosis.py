@@ -19,7 +19,7 @@ from drive_core.pmsm_params import grcar_pmac_extras, CoggingParams, FluxHarmoni
 from drive_diagnosis import effects as fx
 from drive_diagnosis.equations import build
 from drive_diagnosis.fit import Selector
-from drive_diagnosis.signals import DriveSignals, NominalModel, _check_grid, _on_grid
+from drive_diagnosis.signals import DriveSignals, NominalModel, _on_grid, uniform_grid
 
 DT = 2e-4
 T_END = 1.2
@@ -162,12 +162,33 @@ def test_thermal_shape_is_normalised_loss_integral():
 
 def test_grid_checks_name_the_problem():
     t = np.arange(0, 1.0, 1e-4)
-    assert _check_grid(t, "r") == pytest.approx(1e-4)
+    g, dt, in_gap, info = uniform_grid(t, "r")
+    assert g is t and dt == pytest.approx(1e-4) and in_gap is None and info == {}
     with pytest.raises(RigError, match="too short"):
-        _check_grid(t[:100], "r")
-    tg = np.concatenate([t[:5000], t[5100:]])
-    with pytest.raises(RigError, match="gap in the recording.*t = 0.4999"):
-        _check_grid(tg, "r")
+        uniform_grid(t[:100], "r")
+    with pytest.raises(RigError, match="strictly increasing"):
+        uniform_grid(np.concatenate([t[:600], t[599:]]), "r")
+    # half the samples gone in gaps: refused, naming how much
+    with pytest.raises(RigError, match="gaps cover 5[0-9] % of the recording"):
+        uniform_grid(np.concatenate([t[:4000], t[9500:]]), "r")
+
+
+def test_an_irregular_recording_is_resampled_and_its_gaps_left_out():
+    """A host poll: 300 Hz +- 20 % jitter, every 7th sample dropped and one 50 ms gap."""
+    rng = np.random.default_rng(1)
+    d = (1.0 / 300.0) * (1.0 + 0.2 * rng.uniform(-1, 1, 1500))
+    t = np.cumsum(d)
+    keep = np.ones(len(t), bool)
+    keep[::7] = False
+    t = t[keep]
+    t = np.concatenate([t[t < 1.5], t[t > 1.55]])
+    g, dt, in_gap, info = uniform_grid(t, "r")
+    assert np.allclose(np.diff(g), dt) and g[0] == t[0] and g[-1] <= t[-1]
+    assert dt == pytest.approx(np.median(np.diff(t)))
+    # the 50 ms hole is masked; a dropped poll (~2 periods) is a gap too
+    assert in_gap[(g > 1.5 + dt) & (g < 1.55 - dt)].all()
+    assert info["gaps"] >= 100 and info["segments"] >= 100
+    assert 0.05 < info["jitter"] < 0.2 and "resampled" in info["note"]
 
 
 def test_mixed_rates_interpolated_or_refused():

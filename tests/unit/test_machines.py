@@ -193,3 +193,53 @@ def test_exponent_floats_without_a_dot_are_numbers(tmp_path):
     f.write_text("machine: dc\nparameters:\n  R: 5.0\n  L: 6e-3\n  Ke: 0.1\n  Kt: 0.1\n  J: 1E-4\n  B: 1e-5\n")
     p = load_machine(f).parameters
     assert (p.L, p.J, p.B) == (6e-3, 1e-4, 1e-5)
+
+
+# -- recorded machines (contract, "CSV recordings") ---------------------------------------
+
+def test_nameplate_keys_are_kept_and_reported_not_refused():
+    data = base_mapping()
+    data["rated"].update(P=150.0, f=50.0, cos_phi=0.82, eta=0.9, n_rpm=3000, maker="ACME")
+    spec = machine_from_mapping(data)
+    assert (spec.rated.P, spec.rated.f, spec.rated.cos_phi, spec.rated.eta) == (150.0, 50.0, 0.82, 0.9)
+    assert spec.rated.other == {"maker": "ACME", "n_rpm": 3000}
+    # written back as given (the updated model keeps the user's nameplate)
+    assert machine_from_mapping(spec.to_mapping()).rated.other == spec.rated.other
+    for key, value in (("cos_phi", 1.2), ("eta", 1.5), ("P", -3.0)):
+        bad = base_mapping()
+        bad["rated"][key] = value
+        with pytest.raises(ParameterError, match=rf"rated\.{key}"):
+            machine_from_mapping(bad)
+    bad = base_mapping()
+    bad["rated"]["plate"] = {"nested": 1}
+    with pytest.raises(ParameterError, match=r"rated\.plate"):
+        machine_from_mapping(bad)
+
+
+def test_a_current_controlled_drives_sidecar_needs_only_the_mechanical_parameters():
+    """dc: Kt, J, B; the electrical R, L, Ke are unknown (partial=True), not an error; a
+    machine to simulate (partial=False) still needs them; the mechanical ones stay required."""
+    data = {"machine": "dc", "parameters": {"Kt": 0.8, "J": 7e-5, "B": 4e-3}}
+    spec = machine_from_mapping(data, partial=True)
+    assert spec.unknown == ("R", "L", "Ke") and not spec.electrical_known
+    assert spec.parameters.R is None and spec.parameters.Kt == 0.8
+    assert "R" not in spec.to_mapping()["parameters"]
+    with pytest.raises(ParameterError, match=r"parameters\.R: missing"):
+        machine_from_mapping(data)
+    with pytest.raises(ParameterError, match=r"parameters\.J: missing"):
+        machine_from_mapping({"machine": "dc", "parameters": {"Kt": 0.8, "B": 0.0}}, partial=True)
+    pm = machine_from_mapping({"machine": "pmsm", "parameters": {"psi_pm": 0.01, "p": 7, "J": 1e-5, "B": 0.0}},
+                              partial=True)
+    assert pm.unknown == ("R", "Ld", "Lq")
+    full = machine_from_mapping(base_mapping(), partial=True)
+    assert full.unknown == () and full.electrical_known
+
+
+def test_a_sidecars_timing_block():
+    from drive_core.machines import RecordingTiming
+    t = RecordingTiming.from_mapping({"control_period": 1e-4, "voltage_ref_delay": 1.5}, "timing")
+    assert (t.control_period, t.voltage_ref_delay, t.speed_filter_tau) == (1e-4, 1.5, None)
+    for bad, match in (({"voltage_ref_delay": -1}, "voltage_ref_delay"), ({"voltage_ref_delay": 9}, "0..4"),
+                       ({"control_period": 0}, "control_period"), ({"delay": 1}, "unknown")):
+        with pytest.raises(ParameterError, match=match):
+            RecordingTiming.from_mapping(bad, "timing")

@@ -38,7 +38,11 @@ class _Validated:
     """Mixin: construction from a mapping with checks that name the offending key."""
 
     @classmethod
-    def from_mapping(cls, data: Mapping[str, Any] | None, section: str):
+    def from_mapping(cls, data: Mapping[str, Any] | None, section: str,
+                     may_be_unknown: tuple[str, ...] = ()):
+        """Validate ``data``; a required key named in ``may_be_unknown`` that is absent is
+        left ``None`` (not measured: e.g. the electrical parameters in the sidecar of a
+        current-controlled drive), every other missing required key is an error."""
         data = dict(data or {})
         known = {f.name: f for f in fields(cls)}
         unknown = sorted(set(data) - set(known))
@@ -49,6 +53,11 @@ class _Validated:
         values = {}
         for name, f in known.items():
             if name not in data:
+                if f.default_factory is not dataclasses.MISSING:
+                    continue
+                if f.default is dataclasses.MISSING and name in may_be_unknown:
+                    values[name] = None
+                    continue
                 if f.default is dataclasses.MISSING:
                     raise ParameterError(
                         f"{section}.{name}: missing ({f.metadata.get('doc', '')}, "
@@ -159,7 +168,13 @@ class DCMachineParams(_Validated):
 
 @dataclass(frozen=True)
 class RatedValues(_Validated):
-    """Nameplate values; the protection uses ``I`` and ``omega``."""
+    """Nameplate values; the protection uses ``I`` and ``omega``.
+
+    A nameplate carries more than a tool uses (contract: "``rated:`` is nameplate data and
+    may carry more keys"): ``P``, ``f``, ``cos_phi`` and ``eta`` are checked; any other key
+    is kept as given in :attr:`other` (and written back by :meth:`to_mapping`), for a tool to
+    report, never refused.
+    """
 
     T: float | None = _param("N m", ">0", "rated torque", None)
     I: float | None = _param("A", ">0", "rated current (DC: armature current; AC: see I_rms / I_peak)", None)
@@ -167,6 +182,36 @@ class RatedValues(_Validated):
     I_peak: float | None = _param("A", ">0", "rated phase-current amplitude = |i_dq| (AC machines)", None)
     V: float | None = _param("V", ">0", "rated voltage", None)
     omega: float | None = _param("rad/s", ">0", "rated (or no-load) speed", None)
+    P: float | None = _param("W", ">0", "rated (shaft) power", None)
+    f: float | None = _param("Hz", ">0", "rated supply frequency (AC machines)", None)
+    cos_phi: float | None = _param("-", ">0", "rated power factor (<= 1)", None)
+    eta: float | None = _param("-", ">0", "rated efficiency (<= 1)", None)
+    #: nameplate keys no tool of the rig interprets, as given (name -> value)
+    other: Mapping[str, Any] = field(default_factory=dict, metadata={"rule": "kept", "doc": "other nameplate keys"})
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any] | None, section: str, may_be_unknown=()):
+        data = dict(data or {})
+        known = {f.name for f in fields(cls)} - {"other"}
+        other = {k: data.pop(k) for k in sorted(set(data) - known, key=str)}
+        for k, v in other.items():
+            if isinstance(v, (dict, list)):
+                raise ParameterError(f"{section}.{k}: a nameplate value must be a number or text, got {v!r}")
+        obj = super().from_mapping(data, section)
+        object.__setattr__(obj, "other", other)
+        return obj
+
+    def _check_relations(self, section: str) -> None:
+        for name in ("cos_phi", "eta"):
+            v = getattr(self, name)
+            if v is not None and v > 1.0:
+                raise ParameterError(f"{section}.{name}: must be <= 1, got {v!r}")
+
+    def to_mapping(self) -> dict[str, Any]:
+        out = {f.name: getattr(self, f.name) for f in fields(self)
+               if f.name != "other" and getattr(self, f.name) is not None}
+        out.update(self.other)
+        return out
 
 
 @dataclass(frozen=True)
@@ -273,6 +318,25 @@ MACHINE_TYPES: dict[str, type] = {"dc": DCMachineParams, "induction": InductionM
 
 
 @dataclass(frozen=True)
+class RecordingTiming(_Validated):
+    """What a sidecar's ``timing:`` block says about a recording's timing (contract, "CSV
+    recordings"). A property of the recording, not of the machine: what it does not give, a
+    tool estimates from the recording."""
+
+    control_period: float | None = _param("s", ">0", "the drive's control period", None)
+    voltage_ref_delay: float | None = _param(
+        "periods", ">=0", "control periods from a row's sample instant to the start of the "
+        "application of that row's voltage reference (0: applied at once)", None)
+    speed_filter_tau: float | None = _param("s", ">=0", "first-order lag of omega_m behind the true speed", None)
+    current_filter_tau: float | None = _param("s", ">=0", "first-order lag of the logged currents", None)
+
+    def _check_relations(self, section: str) -> None:
+        if self.voltage_ref_delay is not None and self.voltage_ref_delay > 4.0:
+            raise ParameterError(f"{section}.voltage_ref_delay: {self.voltage_ref_delay!r} control periods; "
+                                 f"a drive applies its reference within a few periods (0..4)")
+
+
+@dataclass(frozen=True)
 class MachineSpec:
     """A complete machine description: type, parameters and its surroundings."""
 
@@ -284,6 +348,14 @@ class MachineSpec:
     load: LoadParams
     name: str = ""
     description: str = ""
+    #: parameters the source did not give because nobody measured them (``None`` in
+    #: :attr:`parameters`; only with ``machine_from_mapping(..., partial=True)``)
+    unknown: tuple[str, ...] = ()
+
+    @property
+    def electrical_known(self) -> bool:
+        """Every electrical parameter is given (the electrical equations can be evaluated)."""
+        return not any(k in ELECTRICAL_PARAMETERS.get(self.machine, ()) for k in self.unknown)
 
     def to_mapping(self) -> dict[str, Any]:
         """The YAML-ready mapping, keys as in the contract sidecar."""
@@ -302,9 +374,19 @@ class MachineSpec:
 
 _SPEC_KEYS = {"machine", "parameters", "rated", "converter", "sensors", "load", "name", "description"}
 
+#: the electrical parameters a current-controlled drive's sidecar may leave out (contract, "CSV
+#: recordings": it needs only what the mechanical path uses: dc Kt, J, B; pmsm psi_pm, p, J, B)
+ELECTRICAL_PARAMETERS = {"dc": ("R", "L", "Ke"), "pmsm": ("R", "Ld", "Lq")}
 
-def machine_from_mapping(data: Mapping[str, Any], source: str = "<mapping>") -> MachineSpec:
-    """Validate a machine mapping (the contract's sidecar keys) into a :class:`MachineSpec`."""
+
+def machine_from_mapping(data: Mapping[str, Any], source: str = "<mapping>",
+                         partial: bool = False) -> MachineSpec:
+    """Validate a machine mapping (the contract's sidecar keys) into a :class:`MachineSpec`.
+
+    ``partial``: the mapping describes a recorded machine, not a plant to simulate: the
+    electrical parameters (:data:`ELECTRICAL_PARAMETERS`) may be absent (unknown, listed in
+    :attr:`MachineSpec.unknown`); everything the mechanical path needs is still required.
+    """
     if not isinstance(data, Mapping):
         raise ParameterError(f"{source}: a machine file must be a mapping, got {type(data).__name__}")
     unknown = sorted(set(data) - _SPEC_KEYS)
@@ -314,7 +396,10 @@ def machine_from_mapping(data: Mapping[str, Any], source: str = "<mapping>") -> 
     kind = data.get("machine")
     if kind not in MACHINE_TYPES:
         raise ParameterError(f"{source}: machine must be one of {', '.join(MACHINE_TYPES)}, got {kind!r}")
-    params = MACHINE_TYPES[kind].from_mapping(data.get("parameters"), f"{source}: parameters")
+    may_be_unknown = ELECTRICAL_PARAMETERS.get(kind, ()) if partial else ()
+    params = MACHINE_TYPES[kind].from_mapping(data.get("parameters"), f"{source}: parameters",
+                                              may_be_unknown=may_be_unknown)
+    unknown_params = tuple(k for k in may_be_unknown if getattr(params, k) is None)
     return MachineSpec(
         machine=kind,
         parameters=params,
@@ -324,6 +409,7 @@ def machine_from_mapping(data: Mapping[str, Any], source: str = "<mapping>") -> 
         load=LoadParams.from_mapping(data.get("load"), f"{source}: load"),
         name=str(data.get("name", "")),
         description=str(data.get("description", "")),
+        unknown=unknown_params,
     )
 
 

@@ -32,6 +32,10 @@ def add_parsers(sub) -> None:
                    help="effect size ranges (hard: the low end, just above the tuning tolerances)")
     s.add_argument("--effect", help="only recordings hiding this effect (the draw conditioned on it), "
                                     "e.g. saturation")
+    s.add_argument("--generator", choices=("rig", "independent"), default="rig",
+                   help="who makes the recordings: the rig's own plants (default) or the independent "
+                        "truth simulator drive_truthsim (DSP-drive timing, its own effect laws, "
+                        "user-written sidecars; --machines default dc,pmsm,induction)")
     s.add_argument("--timing", action="store_true",
                    help="instead: wall time of rig diagnose on a 20 s recording (DC, PMSM and IM)")
     s.add_argument("--rerun", action="store_true",
@@ -40,11 +44,31 @@ def add_parsers(sub) -> None:
     s.set_defaults(fn=cmd_bench)
 
 
-def cmd_diagnose(args) -> int:
-    from .diagnose import diagnose
+#: exit status of ``rig diagnose`` for a recording it could not analyse (JSON status not_analysed)
+NOT_ANALYSED = 3
 
-    d = diagnose(args.recording, model=args.model, report_dir=args.report, json_out=args.json,
-                 model_out=args.model_out, rerun=args.rerun)
+
+def cmd_diagnose(args) -> int:
+    import json
+    import sys
+
+    from drive_core.errors import RigError
+
+    from .diagnose import diagnose, not_analysed
+
+    try:
+        d = diagnose(args.recording, model=args.model, report_dir=args.report, json_out=args.json,
+                     model_out=args.model_out, rerun=args.rerun)
+    except RigError as exc:
+        # contract: a recording the tool could not analyse gets status not_analysed with the
+        # reason and a non-zero exit, never an empty effects list
+        doc = not_analysed(args.recording, str(exc))
+        out = Path(args.json)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(doc, indent=2))
+        print(f"rig: error: not analysed: {exc} (written to {args.json} as status not_analysed)",
+              file=sys.stderr)
+        return NOT_ANALYSED
     if d.effects:
         print(f"{Path(args.recording).name}: {len(d.effects)} missing effect(s) ({d.path} comparison):")
         for e in d.effects:
@@ -81,6 +105,13 @@ def cmd_bench(args) -> int:
 
     if args.timing:
         timing_bench(Path(args.out or "bags/diagnose-timing"))
+        return 0
+    if args.generator == "independent":
+        from .bench_independent import run_independent_bench
+        machines = args.machines if args.machines != "dc,pmsm" else "dc,pmsm,induction"
+        s = run_independent_bench(n=args.n, seed=args.seed, out=args.out,
+                                  machines=tuple(m.strip() for m in machines.split(",") if m.strip()))
+        print(s["markdown"])
         return 0
     s = run_bench(n=args.n, seed=args.seed, out=args.out,
                   machines=tuple(m.strip() for m in args.machines.split(",") if m.strip()),

@@ -46,6 +46,8 @@ class Diagnosis:
     updated_model: dict
     updated_extras: dict | None
     wall_time: float = 0.0
+    #: the timing and conventions used or estimated (contract: ``recording``)
+    recording: dict = field(default_factory=dict)
     context: object = None
     extra: dict = field(default_factory=dict)
     #: the re-run of the recorded experiment (``diagnose(..., rerun=True)``): a
@@ -60,7 +62,9 @@ class Diagnosis:
         return out
 
     def _as_json(self) -> dict:
-        return {"machine": self.machine,
+        return {"status": "analysed",
+                "machine": self.machine,
+                "recording": self.recording,
                 "effects": self.effects,
                 "fit": {"before": self.fit_before, "after": self.fit_after, "held_out": True,
                         "refined_nominal": self.fit_refined,
@@ -228,7 +232,8 @@ def diagnose(recording, model: str | Path | None = None, report_dir: str | Path 
     upd_clean["description"] = f"updated by rig diagnose from {Path(str(recording)).name}"
     diag = Diagnosis(machine=sig.machine, path=path, effects=effects_out, refinements=refinements,
                      fit_before=before, fit_after=after, fit_refined=refined, findings=found, candidates=cand_rows,
-                     notes=notes, updated_model=upd_clean, updated_extras=extras_upd, context=ctx)
+                     notes=notes, updated_model=upd_clean, updated_extras=extras_upd, context=ctx,
+                     recording=recording_info(sig))
     diag.extra.update(errs_before=errs_b, errs_after=errs_a, base_fit=base_fit, held_fit=held_fit,
                       selector=sel)
     diag.wall_time = time.monotonic() - t0
@@ -251,6 +256,22 @@ def diagnose(recording, model: str | Path | None = None, report_dir: str | Path 
     if json_out is not None:
         Path(json_out).write_text(json.dumps(_clean(diag.as_json()), indent=2))
     return diag
+
+
+def not_analysed(recording, reason: str) -> dict:
+    """The contract's document for a recording that could not be analysed (no ``effects``:
+    an empty list would say "nothing missing")."""
+    return {"status": "not_analysed", "reason": reason, "recording": {"path": str(recording)}}
+
+
+def recording_info(sig) -> dict:
+    """The contract's ``recording`` object: the grid the comparison ran on and the timing
+    given or estimated (:func:`drive_diagnosis.signals.prepare` fills ``sig.recording``)."""
+    out = {"sample_period": float(sig.dt), "samples": int(sig.n),
+           "duration": float(sig.t[-1] - sig.t[0]) if sig.n else 0.0,
+           "voltages": sig.v_source, "position_measured": bool(sig.position_measured)}
+    out.update(sig.recording)
+    return out
 
 
 def write_outputs(diag: Diagnosis, json_out: Path, model_out: Path | None = None) -> None:

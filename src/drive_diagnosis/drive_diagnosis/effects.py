@@ -236,7 +236,10 @@ class BackEMF(Effect):
         return out
 
     def _nominal(self, ctx):
-        return (ctx.P.Ke, ctx.P.Kt) if self._dc else (ctx.P.psi_pm, ctx.P.psi_pm)
+        if self._dc:
+            # Ke unknown (a mechanical-only sidecar): in SI it is the torque constant
+            return (ctx.P.Ke if ctx.P.Ke is not None else ctx.P.Kt), ctx.P.Kt
+        return ctx.P.psi_pm, ctx.P.psi_pm
 
     def significant(self, th, sd, ctx):
         ke, kt = self._nominal(ctx)
@@ -322,6 +325,9 @@ class BackEMF(Effect):
             return "psi_pm from the back-EMF, sensors.current_gain from the torque constant"
         if self._dc:
             dke, dkt = (th[0], th[1]) if self.mode == "separate" else (th[0], th[0])
+            if "Ke" not in P:    # a mechanical-only sidecar: the torque constant is what was seen
+                P["Kt"] = P["Kt"] + dkt
+                return "Kt (Ke is unknown: the recording's sidecar does not give it)"
             P["Ke"] = P["Ke"] + dke
             P["Kt"] = P["Kt"] + dkt
             return "Ke, Kt"

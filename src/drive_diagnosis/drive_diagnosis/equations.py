@@ -40,8 +40,33 @@ from scipy.signal import butter, sosfiltfilt
 
 from .signals import DriveSignals, NominalModel
 
-# speeds below this are "at rest" for the mechanical equation (static friction unknown)
+# speeds below this are "at rest" for the mechanical equation (static friction unknown), at
+# most: a slow recording scales it down (rest_speed)
 OMEGA_REST = 1.5
+
+
+def rest_speed(w_s: np.ndarray, sig) -> float:
+    """Speed [rad/s] below which the shaft counts as at rest (static friction unknown there).
+
+    :data:`OMEGA_REST` for the rig's runs; a recording that runs slowly (a hobby BLDC at
+    0.03-0.1 rev/s, a linear axis in m/s) scales it to a tenth of its own typical running
+    speed (the median of ``|omega|`` where it is moving at all), so that its slow motion,
+    where cogging and Coulomb friction show best, is not masked away; never below the speed
+    resolution of the angle (one encoder count per 20 ms, when the angle is measured).
+    """
+    aw = np.abs(w_s)
+    top = float(np.percentile(aw, 99)) if len(aw) else 0.0
+    if top <= 0:
+        return OMEGA_REST
+    moving = aw[aw > 0.02 * top]
+    typical = float(np.median(moving)) if len(moving) else top
+    floor = 0.0
+    if sig.position_measured:
+        steps = np.abs(np.diff(sig.theta_m))
+        steps = steps[steps > 0]
+        if len(steps):
+            floor = float(np.min(steps)) / 0.02     # one count (the smallest step) per 20 ms
+    return float(min(OMEGA_REST, max(0.1 * typical, floor)))
 
 
 @dataclass
@@ -180,7 +205,11 @@ def build(sig: DriveSignals, model: NominalModel) -> Context:
     edge = max(int(round(2.0 / (f_m * dt))), 5)
     valid = np.ones(n, bool)
     valid[:edge] = valid[-edge:] = False
-    moving = _dilate(np.abs(w_s) < OMEGA_REST, edge)
+    if sig.in_gap is not None:
+        valid &= ~_dilate(sig.in_gap, 2)      # interpolated across a gap: never fitted
+    omega_rest = rest_speed(w_s, sig)
+    a["omega_rest"] = omega_rest
+    moving = _dilate(np.abs(w_s) < omega_rest, edge)
     m_mask = valid & ~moving
     e_mask = valid.copy()
     T_L = sig.T_L
@@ -212,8 +241,8 @@ def build(sig: DriveSignals, model: NominalModel) -> Context:
         the_mid = p * _mid(th)
         th_p = ex.thermal
         s_T = (1.0 + th_p.alpha_pm * (sig.temp_rotor - th_p.T_ref)) if sig.temp_rotor is not None else np.ones(n)
-        R_T = P.R * ((1.0 + th_p.alpha_cu * (sig.temp_stator - th_p.T_ref))
-                     if sig.temp_stator is not None else np.ones(n))
+        R_T = None if P.R is None else P.R * ((1.0 + th_p.alpha_cu * (sig.temp_stator - th_p.T_ref))
+                                               if sig.temp_stator is not None else np.ones(n))
         emf = ex.flux.emf_coefficients(P.psi_pm)
 
         def Psi(th_e):
@@ -228,7 +257,9 @@ def build(sig: DriveSignals, model: NominalModel) -> Context:
         sg = np.tanh(w_s / 0.01)
         a.update(i_d=i_d, i_q=i_q, id_m=id_m, iq_m=iq_m, did=did, diq=diq, the=the, the_mid=the_mid,
                  we_int=we_int, sg=sg, s_T=s_T)
-        T_e = 1.5 * p * s_T * (Pd_k * i_d + Pq_k * i_q) + 1.5 * p * (P.Ld - P.Lq) * i_d * i_q
+        # Ld, Lq unknown (a mechanical-only sidecar): no reluctance torque known to the model
+        dL = (P.Ld - P.Lq) if P.Ld is not None and P.Lq is not None else 0.0
+        T_e = 1.5 * p * s_T * (Pd_k * i_d + Pq_k * i_q) + 1.5 * p * dL * i_d * i_q
         a["T_e"] = T_e
         tc = np.zeros(n)
         if P.Ns is not None:

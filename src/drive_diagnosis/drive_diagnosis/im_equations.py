@@ -72,7 +72,7 @@ import numpy as np
 
 from drive_plant.im_kernels import ladder_bar
 
-from .equations import OMEGA_REST, Context, Equation, _diff, _dilate, lowpass, motion_signals
+from .equations import Context, Equation, _diff, _dilate, lowpass, motion_signals, rest_speed
 from .signals import DriveSignals, NominalModel
 
 _PSI_MIN = 1.0e-3      # [V s], the plant's threshold for an undefined slip frequency
@@ -395,6 +395,8 @@ def build_im(sig: DriveSignals, model: NominalModel) -> Context:
     valid = np.ones(n, bool)
     valid[:edge] = valid[-edge:] = False
     valid[:im.settle] = False
+    if sig.in_gap is not None:
+        valid &= ~_dilate(sig.in_gap, 2)      # interpolated across a gap: never fitted
     # flux build-up (the slip frequency, and with it the deep-bar rotor, is undefined there)
     pr = np.abs(b["psi"])
     # the flux level of the run: its median (robust to a run whose flux leaves its reference)
@@ -407,7 +409,7 @@ def build_im(sig: DriveSignals, model: NominalModel) -> Context:
     up = np.nonzero(pr >= 0.5 * ref)[0]
     if len(up):
         valid[:min(n, up[0] + int(3.0 * P.Lr / P.Rr / dt))] = False
-    moving = _dilate(np.abs(w_s) < OMEGA_REST, edge)
+    moving = _dilate(np.abs(w_s) < rest_speed(w_s, sig), edge)
     T_L = sig.T_L
     y_m = b["T_e"] - P.B * w_c - P.T_coulomb * np.sign(w_s) - T_L - P.J * acc
     ctx.eqs["M"] = Equation("M", y_m, "N m", "theta_m", 2, P.J, "dJ", valid & ~moving, f_m)

@@ -20,9 +20,10 @@ Input is a rosbag2/MCAP recording or a CSV with its sidecar (``shared/design/rig
 * winding/magnet temperatures, optional, at any rate (slow signals: interpolated and held).
 
 Checks (each a :class:`~drive_core.errors.RigError` that names the problem): missing
-signals, too short (< 0.2 s or < 400 samples), non-uniform sampling (a gap longer than 1.5
-median periods), NaN/inf in a used signal beyond 0.5 % of the samples (isolated ones are
-interpolated, with a note). Signals on another time base (mixed rates) are interpolated
+signals, too short (< 0.2 s or < 400 samples), gaps over half of the recording, NaN/inf in a
+used signal beyond 0.5 % of the samples (isolated ones are interpolated, with a note).
+Irregular sampling and gaps (a host polling a drive) are resampled onto a uniform grid with
+the gaps left out of every fit (:func:`uniform_grid`). Signals on another time base (mixed rates) are interpolated
 linearly onto the current grid, with a note; a fast signal sampled more than 20 times slower than
 the currents is refused (temperatures are slow signals, taken at any rate).
 """
@@ -39,6 +40,8 @@ import numpy as np
 from drive_core.errors import RigError
 from drive_core.machines import MachineSpec, load_machine
 from drive_core.yamlio import safe_load
+
+from .timing import delayed
 
 USED_TOPICS = ("phase_currents", "phase_voltages", "voltage_command", "shaft", "load_torque_command",
                "temperature_stator", "temperature_rotor", "description")
@@ -108,6 +111,12 @@ class DriveSignals:
     temp_rotor: np.ndarray | None = None
     notes: list = field(default_factory=list)
     source: str = ""
+    #: the recording's timing as used (contract "Diagnosis output", ``recording``): the
+    #: voltage-reference delay given or estimated (:mod:`.timing`), the grid, ...
+    recording: dict = field(default_factory=dict)
+    iq_only: bool = False                # PMSM: iq recorded without id (id taken as 0)
+    #: samples interpolated across a gap of the original recording (never fitted), or None
+    in_gap: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -288,7 +297,21 @@ def _on_grid(name: str, tx, t: np.ndarray, notes: list, required: bool = True,
     return np.interp(t, ts, x)
 
 
-def _check_grid(t: np.ndarray, where: str) -> float:
+#: a sampling interval longer than this many median periods is a gap (a dropped poll or more)
+GAP_PERIODS = 1.5
+
+
+def uniform_grid(t: np.ndarray, where: str) -> tuple[np.ndarray, float, np.ndarray | None, dict]:
+    """The uniform grid the diagnosis runs on, from the current's sample instants ``t``.
+
+    A uniformly sampled recording keeps its own instants. An irregular one (a host polling a
+    drive: jitter, dropped samples, gaps; contract "CSV recordings") is resampled onto a
+    uniform grid at its median period; grid samples that fall inside a gap (an interval
+    longer than :data:`GAP_PERIODS` median periods) are interpolated for continuity only and
+    marked in the returned mask, which every equation leaves out, so the recording is in
+    effect analysed in segments. Returns ``(t, dt, in_gap or None, info)``; ``info`` (empty
+    for a uniform recording) goes to the JSON's ``recording`` and has a ``note``.
+    """
     if len(t) < MIN_SAMPLES:
         raise RigError(f"{where}: too short for a diagnosis: {len(t)} samples "
                        f"(need >= {MIN_SAMPLES} and >= {MIN_DURATION} s)")
@@ -300,16 +323,28 @@ def _check_grid(t: np.ndarray, where: str) -> float:
     if t[-1] - t[0] < MIN_DURATION:
         raise RigError(f"{where}: too short for a diagnosis: {t[-1] - t[0]:.3f} s "
                        f"(need >= {MIN_DURATION} s)")
-    gaps = np.nonzero(d > 1.5 * dt)[0]
-    if len(gaps):
-        k = gaps[0]
-        raise RigError(f"{where}: gap in the recording: {d[k] * 1e3:.3f} ms between t = {t[k]:.6f} "
-                       f"and {t[k + 1]:.6f} s (period {dt * 1e3:.3f} ms; {len(gaps)} gap(s)); "
-                       f"cut the recording at the gap or resample it")
-    if np.abs(d - dt).max() > 0.01 * dt:
-        raise RigError(f"{where}: irregular sampling (period varies by "
-                       f"{np.abs(d - dt).max() / dt * 100:.1f} %); resample it uniformly first")
-    return dt
+    if np.abs(d - dt).max() <= 0.01 * dt:
+        return t, dt, None, {}
+    gaps = d > GAP_PERIODS * dt
+    n = int(math.floor((t[-1] - t[0]) / dt)) + 1
+    grid = t[0] + dt * np.arange(n)
+    # a grid sample is in a gap if the original interval around it is one
+    k = np.clip(np.searchsorted(t, grid, side="right") - 1, 0, len(d) - 1)
+    in_gap = gaps[k]
+    covered = 1.0 - float(in_gap.mean())
+    if covered < 0.5:
+        raise RigError(f"{where}: {int(gaps.sum())} gaps cover {100 * (1 - covered):.0f} % of the recording "
+                       f"(median period {dt * 1e3:.3f} ms); too little of it is sampled to analyse")
+    edges = np.diff(np.concatenate([[0], in_gap.astype(int), [0]]))
+    segments = int(np.sum(edges == -1))
+    jitter = float(np.std(d[~gaps]) / dt) if (~gaps).any() else 0.0
+    info = {"resampled_to": dt, "original_samples": int(len(t)), "gaps": int(gaps.sum()),
+            "segments": segments, "jitter": round(jitter, 4),
+            "note": (f"irregular sampling (period jitter {100 * jitter:.1f} % rms, {int(gaps.sum())} gap(s) "
+                     f"longer than {GAP_PERIODS:g} periods): resampled linearly onto a uniform "
+                     f"{dt * 1e3:.4g} ms grid (the median period); samples inside gaps are left out of "
+                     f"every fit ({segments} segment(s))")}
+    return grid, dt, in_gap, info
 
 
 def park(theta_e, x_alpha, x_beta):
@@ -348,8 +383,41 @@ def _phase_currents(rec, spec, t, notes: list, where: str, ia, what: str) -> np.
                      _current("ic", ic, t, notes, spec)], axis=1)
 
 
+def _mean_speed(sig: DriveSignals) -> np.ndarray:
+    """Mean speed over each period ``[t_k, t_k+1]`` [rad/s] (angle difference if measured)."""
+    if sig.position_measured:
+        d = np.diff(sig.theta_m) / sig.dt
+        return np.concatenate([d, d[-1:]])
+    w = sig.omega_m
+    return np.concatenate([0.5 * (w[1:] + w[:-1]), w[-1:]])
+
+
+def _reference_delay(rec, sig: DriveSignals, estimate) -> float:
+    """The voltage-reference delay [rows of the grid] the comparison uses: the sidecar's
+    ``timing.voltage_ref_delay`` if it gives one, else estimated from the recording
+    (:mod:`.timing`); recorded in ``sig.recording`` (in control periods) and the notes."""
+    timing = getattr(rec, "timing", None)
+    period = getattr(timing, "control_period", None)
+    rows_per_period = (period / sig.dt) if period else 1.0
+    given = getattr(timing, "voltage_ref_delay", None)
+    sig.recording["control_period"] = float(period) if period else sig.dt
+    sig.recording["control_period_source"] = "sidecar" if period else "assumed: the sample period"
+    if given is not None:
+        sig.recording.update(voltage_ref_delay=float(given), voltage_ref_delay_source="sidecar")
+        sig.notes.append(f"voltage references applied {given:g} control period(s) after their sample "
+                         f"(the sidecar's timing.voltage_ref_delay)")
+        return float(given) * rows_per_period
+    est = estimate()
+    sig.recording.update(est.as_json(rows_per_period), voltage_ref_delay_source="estimated")
+    d_p = est.delay / rows_per_period
+    sig.notes.append(f"voltage-reference delay estimated from the recording: {d_p:.2f} +- "
+                     f"{est.sd / rows_per_period:.2f} control period(s) (0: applied at once); the "
+                     f"references are compared as applied then")
+    return est.delay
+
+
 def _stator_voltages(rec, spec, sig: DriveSignals, t, n: int, notes: list, i_abc,
-                     overmodulation: bool):
+                     overmodulation: bool, estimate=None):
     """The stationary-frame stator voltage ``(v_alpha, v_beta)`` [V] per period, or None.
 
     References pass through the nominal
@@ -364,6 +432,9 @@ def _stator_voltages(rec, spec, sig: DriveSignals, t, n: int, notes: list, i_abc
         from drive_plant.three_phase_plant import ThreePhaseInverter
         inv = ThreePhaseInverter(spec.converter, overmodulation=overmodulation)
         vr = np.stack([_on_grid(c, r, t, notes) for c, r in zip(("va_ref", "vb_ref", "vc_ref"), refs)], 1)
+        if estimate is not None:
+            al, be = clarke(vr[:, 0], vr[:, 1], vr[:, 2])
+            vr = delayed(vr, _reference_delay(rec, sig, lambda: estimate(al + 1j * be)))
         iab = i_abc if i_abc is not None else np.zeros((n, 3))
         vab = np.array([inv.applied_vector(tuple(vr[k]), tuple(iab[k])) for k in range(n)])
         sig.v_source = "command"
@@ -388,7 +459,10 @@ def _prepare_im(rec, spec, sig: DriveSignals, t, n: int, notes: list, where: str
     iabc = _phase_currents(rec, spec, t, notes, where, ia, "an induction-machine recording needs all three")
     sig.i_abc = iabc
     sig.i_alpha, sig.i_beta = clarke(iabc[:, 0], iabc[:, 1], iabc[:, 2])
-    v = _stator_voltages(rec, spec, sig, t, n, notes, iabc, overmodulation=True)
+    from .timing import im_delay
+    f_s = spec.parameters.p * float(np.percentile(np.abs(sig.omega_m), 99)) / (2 * math.pi) + 5.0
+    v = _stator_voltages(rec, spec, sig, t, n, notes, iabc, overmodulation=True,
+                         estimate=lambda vs: im_delay(sig.i_alpha + 1j * sig.i_beta, vs, iabc, sig.dt, f_s))
     if v is not None:
         sig.v_s = v[0] + 1j * v[1]
 
@@ -411,8 +485,9 @@ def prepare(rec, model: NominalModel) -> DriveSignals:
         raise RigError(f"{where}: missing signal: phase current ia (topic /rig/plant/phase_currents "
                        f"or CSV column ia); the diagnosis needs the measured current")
     base = ia if ia is not None else _col(rec, "iq")
-    t = base[0]
-    dt = _check_grid(t, where)
+    t, dt, in_gap, grid_info = uniform_grid(base[0], where)
+    if grid_info:
+        notes.append(grid_info.pop("note"))
     th = _col(rec, "theta_m")
     om = _col(rec, "omega_m")
     if th is None and om is None:
@@ -429,7 +504,8 @@ def prepare(rec, model: NominalModel) -> DriveSignals:
         notes.append("no shaft position recorded: angle integrated from the speed (order "
                      "spectra against angle are approximate)")
     sig = DriveSignals(machine=kind, t=t - t[0], dt=dt, theta_m=theta, omega_m=omega,
-                       position_measured=pos, notes=notes, source=str(rec.path))
+                       position_measured=pos, notes=notes, source=str(rec.path), in_gap=in_gap)
+    sig.recording.update(grid_info)
     n = len(t)
     # load torque: command through the nominal load machine's lag (exact per period)
     tl = _col(rec, "torque_load_cmd")
@@ -447,12 +523,17 @@ def prepare(rec, model: NominalModel) -> DriveSignals:
             setattr(sig, attr, _on_grid(col, c, t, notes, slow=True))
     if kind == "dc":
         sig.i_a = _current("ia", ia, t, notes, spec)
+        if not spec.electrical_known:
+            return _mechanical_only(sig, spec, tl, where)
         ref = _col(rec, "va_ref")
         app = _col(rec, "va")
         if ref is not None:
             from drive_plant.converter import HBridgeConverter
             conv = HBridgeConverter(spec.converter)
             vr = _on_grid("va_ref", ref, t, notes)
+            from .timing import dc_delay
+            d = _reference_delay(rec, sig, lambda: dc_delay(sig.i_a, vr, _mean_speed(sig)))
+            vr = delayed(vr, d)
             sig.v = np.array([conv.applied_voltage(float(vr[k]), float(sig.i_a[k])) for k in range(n)])
             sig.v_source = "command"
         elif app is not None:
@@ -475,14 +556,38 @@ def prepare(rec, model: NominalModel) -> DriveSignals:
             sig.i_d, sig.i_q = park(the, al, be)
         else:
             idc = _col(rec, "id")
-            if idc is None:
-                raise RigError(f"{where}: missing signal: id (with iq)")
-            sig.i_d = _current("id", idc, t, notes, spec, offset=False)
             sig.i_q = _current("iq", _col(rec, "iq"), t, notes, spec, offset=False)
+            if idc is None:
+                # a current-controlled drive that logs iq alone holds id at its reference (0 below
+                # base speed); the electrical d-axis equation then cannot be formed
+                sig.i_d = np.zeros(n)
+                sig.iq_only = True
+                notes.append("iq recorded without id: id taken as 0 (a drive that logs iq alone holds id "
+                             "at zero); the electrical equations need both, so the mechanical path only")
+            else:
+                sig.i_d = _current("id", idc, t, notes, spec, offset=False)
         the_mid = p * (0.5 * (theta + np.concatenate([theta[1:], theta[-1:] + omega[-1:] * dt])) + half)
-        v = _stator_voltages(rec, spec, sig, t, n, notes, sig.i_abc, overmodulation=False)
+        from .timing import pmsm_delay
+        we = p * _mean_speed(sig)
+        if sig.iq_only or not spec.electrical_known:
+            return _mechanical_only(sig, spec, tl, where)
+        v = _stator_voltages(rec, spec, sig, t, n, notes, sig.i_abc, overmodulation=False,
+                             estimate=lambda vs: pmsm_delay(sig.i_d, sig.i_q, vs, the_mid, we, sig.i_abc))
         if v is not None:
             sig.v_d, sig.v_q = park(the_mid, v[0], v[1])
+    return _finish(sig, tl, where)
+
+
+def _mechanical_only(sig: DriveSignals, spec, tl, where: str) -> DriveSignals:
+    """The mechanical path alone, whatever voltages the recording has (named in the notes)."""
+    if not spec.electrical_known:
+        unknown = [k for k in spec.unknown]
+        sig.notes.append(f"electrical parameter(s) {', '.join(unknown)} not given (a current-controlled "
+                         f"drive's sidecar): the electrical equations cannot be formed, mechanical path only")
+    return _finish(sig, tl, where)
+
+
+def _finish(sig: DriveSignals, tl, where: str) -> DriveSignals:
     if tl is None:
         # checked last, so that a missing current or motion is named first
         raise RigError(f"{where}: missing signal: load-torque command torque_load_cmd (topic "
@@ -490,6 +595,6 @@ def prepare(rec, model: NominalModel) -> DriveSignals:
                        f"J domega_m/dt = T_e - B omega_m - T_L needs the load torque, and a load left out "
                        f"would be named as missing physics (friction, inertia, torque constant); for an "
                        f"unloaded shaft record a column of zeros")
-    if not sig.has_voltage:
-        notes.append("no voltages recorded (current-controlled drive): mechanical path only")
+    if not sig.has_voltage and not any("mechanical path only" in x for x in sig.notes):
+        sig.notes.append("no voltages recorded (current-controlled drive): mechanical path only")
     return sig

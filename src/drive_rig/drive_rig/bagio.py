@@ -57,7 +57,7 @@ import yaml
 from drive_core import topics as _topics
 from drive_core.yamlio import safe_load as _yaml_load
 from drive_core.errors import BagError, ParameterError, RigError
-from drive_core.machines import MACHINE_TYPES, MachineSpec, machine_from_mapping
+from drive_core.machines import MACHINE_TYPES, MachineSpec, RecordingTiming, machine_from_mapping
 
 #: sections of a machine mapping (the contract's sidecar keys, plus the rig's ``load``)
 _SIDECAR_KEYS = ("machine", "parameters", "rated", "converter", "sensors", "load")
@@ -506,6 +506,7 @@ class Recording:
         self.custom_data = dict(custom_data or {})
         self.columns = columns or {}
         self._machine = machine
+        self._timing: RecordingTiming | None = None
         for t in _topics.TOPICS.values():
             name = t.name(namespace)
             if self.types.get(name, t.msg_type) != t.msg_type:
@@ -615,14 +616,30 @@ class Recording:
         if self._machine is None:
             d = self.description if isinstance(self.description, dict) else {}
             m = d.get("machine")
+            # a recorded machine: electrical parameters nobody measured may be absent
             if isinstance(m, Mapping) and "machine" in m:
-                self._machine = machine_from_mapping(m, f"{self.path}: description.machine")
+                self._machine = machine_from_mapping({k: v for k, v in m.items() if k != "timing"},
+                                                     f"{self.path}: description.machine", partial=True)
             elif isinstance(m, str) and m in MACHINE_TYPES and isinstance(d.get("parameters"), Mapping):
                 # the description is itself a sidecar (contract "CSV recordings": machine,
                 # parameters, rated, converter, sensors)
                 side = {k: d[k] for k in _SIDECAR_KEYS if k in d}
-                self._machine = machine_from_mapping(side, f"{self.path}: description")
+                self._machine = machine_from_mapping(side, f"{self.path}: description", partial=True)
         return self._machine
+
+    @property
+    def timing(self) -> RecordingTiming:
+        """What the sidecar / description says of the recording's timing (``timing:``; every
+        field ``None`` where it says nothing)."""
+        if self._timing is None:
+            d = self.description if isinstance(self.description, dict) else {}
+            m = d.get("machine")
+            block = d.get("timing")
+            if block is None and isinstance(m, Mapping):
+                block = m.get("timing")
+            self._timing = RecordingTiming.from_mapping(block if isinstance(block, Mapping) else None,
+                                                        f"{self.path}: timing")
+        return self._timing
 
     def __repr__(self) -> str:
         return (f"Recording({str(self.path)!r}, {self.source}, {len(self.topics)} topics, "
@@ -1376,7 +1393,13 @@ def read_csv(path: str | os.PathLike, sidecar: str | os.PathLike | None = None) 
         side_data = _yaml_load(side.read_text())
     except yaml.YAMLError as exc:
         raise ParameterError(f"{side}: not valid YAML ({exc})") from None
-    machine = machine_from_mapping(side_data, str(side))
+    if not isinstance(side_data, Mapping):
+        raise ParameterError(f"{side}: a sidecar must be a mapping (machine, parameters, ...), "
+                             f"got {type(side_data).__name__}")
+    # the recording's timing is not the machine's (contract: sidecar "timing:")
+    timing = RecordingTiming.from_mapping(side_data.get("timing"), f"{side}: timing")
+    machine = machine_from_mapping({k: v for k, v in side_data.items() if k != "timing"}, str(side),
+                                   partial=True)
 
     with p.open(newline="") as fh:
         header_line = fh.readline()
@@ -1440,6 +1463,7 @@ def read_csv(path: str | os.PathLike, sidecar: str | os.PathLike | None = None) 
         counts[name] = len(t)
     rec = Recording(p, "csv", data, counts, types, {"machine": side_data}, ns, notes,
                     columns=columns, machine=machine)
+    rec._timing = timing
     return rec
 
 
