@@ -327,3 +327,45 @@ def test_replay_republishes_a_foreign_namespace_under_the_rigs(bags, sig, tmp_pa
                      ("shaft", "omega_m"), ("load_torque_command", "torque_load_cmd")):
         assert f"/rig/{rec.topic(key).name.split('/rig/')[1]}" == rec.topic(key).name, key
         assert np.array_equal(rec.column(col)[1], sig[col]), key
+
+
+# -- recordings as real drives write them (issue 11) -------------------------------------------
+
+MECH_SIDECAR = {"machine": "dc", "parameters": {k: SIDECAR["parameters"][k] for k in ("Kt", "J", "B")},
+                "rated": {"T": 2.0, "P": 60.0, "IP": "54"}}
+
+
+@pytest.mark.slow
+def test_a_current_controlled_drives_recording_with_a_mechanical_sidecar(tmp_path):
+    """No R, L, Ke in the sidecar, nameplate keys the tool does not know, no voltages: the
+    mechanical path alone finds the truth's 30 % more inertia."""
+    sig = simulate_dc(duration=1.0, params={"J": 1.3 * SIDECAR["parameters"]["J"]}, n_steps=10)
+    path = write_csv(tmp_path / "cc.csv", sig, ("t", "ia", "theta_m", "omega_m", "torque_load_cmd"),
+                     MECH_SIDECAR)
+    rc, log, d = _diagnose(path, tmp_path)
+    assert rc == 0, log
+    assert d["recording"]["voltages"] == "none" and d["path"] == "mechanical only", d["recording"]
+    assert [e["name"] for e in d["effects"]] == ["inertia_error"], log
+    assert d["effects"][0]["parameters"]["J"] == pytest.approx(1.3 * SIDECAR["parameters"]["J"], rel=0.05)
+    model = yaml.safe_load((tmp_path / "d.model.yaml").read_text())
+    assert "R" not in model["parameters"] and model["rated"]["IP"] == "54"
+
+
+@pytest.mark.slow
+def test_a_host_polled_recording_is_resampled_and_diagnosed(tmp_path):
+    """The DC drive logged by a host at ~2 kHz with 15 % jitter and every 9th poll dropped:
+    resampled (said in ``recording``), gaps left out, and nothing missing found."""
+    sig = simulate_dc(duration=1.0)
+    rng = np.random.default_rng(4)
+    t_poll = np.cumsum(5e-4 * (1 + 0.15 * rng.uniform(-1, 1, 2100)))
+    t_poll = t_poll[(t_poll < sig["t"][-1]) & (np.arange(len(t_poll)) % 9 != 0)]
+    polled = {"t": t_poll}
+    for c in FULL_COLUMNS[1:]:
+        polled[c] = np.interp(t_poll, sig["t"], sig[c])
+    path = write_csv(tmp_path / "poll.csv", polled, ("t", "ia", "theta_m", "omega_m", "torque_load_cmd"))
+    rc, log, d = _diagnose(path, tmp_path)
+    assert rc == 0, log
+    rec = d["recording"]
+    assert rec["resampled_to"] == pytest.approx(np.median(np.diff(t_poll)), rel=1e-6), rec
+    assert rec["gaps"] >= 150 and rec["segments"] >= 150, rec
+    assert d["effects"] == [], log

@@ -418,8 +418,9 @@ def builtin_machines() -> list[str]:
     return sorted(p.stem for p in MACHINE_DIR.glob("*.yaml"))
 
 
-def load_machine(name_or_path: str | Path) -> MachineSpec:
-    """Load a machine by built-in name (see :func:`builtin_machines`) or YAML path."""
+def load_machine(name_or_path: str | Path, partial: bool = False) -> MachineSpec:
+    """Load a machine by built-in name (see :func:`builtin_machines`) or YAML path
+    (``partial``: a recorded machine, see :func:`machine_from_mapping`)."""
     import yaml
 
     path = Path(name_or_path)
@@ -436,7 +437,9 @@ def load_machine(name_or_path: str | Path) -> MachineSpec:
         data = _yaml_load(path.read_text())
     except yaml.YAMLError as exc:
         raise ParameterError(f"{path}: not valid YAML ({exc})") from None
-    spec = machine_from_mapping(data, str(path))
+    if partial and isinstance(data, Mapping):
+        data = {k: v for k, v in data.items() if k != "timing"}   # a sidecar used as the model
+    spec = machine_from_mapping(data, str(path), partial=partial)
     if not spec.name:
         spec = dataclasses.replace(spec, name=path.stem)
     return spec

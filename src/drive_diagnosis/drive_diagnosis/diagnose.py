@@ -284,12 +284,18 @@ def write_outputs(diag: Diagnosis, json_out: Path, model_out: Path | None = None
     json_out.write_text(json.dumps(_clean(diag.as_json()), indent=2))
     model_out = model_out or json_out.with_suffix(".model.yaml")
     m = _clean(diag.updated_model)
+    unknown = tuple(getattr(getattr(diag.context, "spec", None), "unknown", ()) or ())
     try:
-        machine_from_mapping(m, "updated model")   # validate what the rig will load
+        # validate what the rig will load (a recorded machine with unknown electrical
+        # parameters as such: it describes the recording, it cannot be simulated)
+        machine_from_mapping(m, "updated model", partial=bool(unknown))
     except Exception as exc:  # a fitted value outside the loader's rules: say so in the file
         m["description"] += f" (WARNING: does not validate: {exc})"
-    model_out.write_text("# machine file written by rig diagnose (loadable by drive_core.machines.load_machine)\n"
-                         + yaml.safe_dump(m, sort_keys=False))
+    head = ("# machine file written by rig diagnose (loadable by drive_core.machines.load_machine)\n"
+            if not unknown else
+            f"# machine file written by rig diagnose; {', '.join(unknown)} unknown (not in the recording's "
+            f"sidecar): a description of the recorded machine, not a plant the rig can simulate\n")
+    model_out.write_text(head + yaml.safe_dump(m, sort_keys=False))
     if diag.updated_extras:
         ex = model_out.with_name(model_out.stem + ".extras.yaml")
         head = ("# IM nominal-model extras (thermal / deep-bar switches and bar shares; read back by "

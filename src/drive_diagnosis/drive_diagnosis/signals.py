@@ -154,7 +154,7 @@ def nominal_model(rec, model_file: str | Path | None = None) -> NominalModel:
 
     desc = rec.description if isinstance(rec.description, dict) else {}
     if model_file is not None:
-        spec = load_machine(Path(model_file))
+        spec = load_machine(Path(model_file), partial=True)   # a model of the recorded machine
         source = f"model file {model_file}"
         extras_map = None
         mf = Path(model_file)
