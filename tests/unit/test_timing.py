@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from drive_diagnosis.timing import GRID, dc_delay, delayed, im_delay, pmsm_delay
+from drive_diagnosis.timing import GRID, dc_delay, delayed, im_delay, period_delay, pmsm_delay, row_delay
 
 T = 1e-4          # control period [s]
 
@@ -24,8 +24,11 @@ def test_delayed_is_the_period_average_of_the_reference_in_force():
     # 0.25: the previous row's reference for the first quarter of the period
     assert np.allclose(delayed(v, 0.25)[3:], 0.75 * v[3:] + 0.25 * v[2:-1])
     assert np.allclose(delayed(v, 1.5)[3:], 0.5 * v[2:-1] + 0.5 * v[1:-2])
-    with pytest.raises(ValueError):
-        delayed(v, -0.1)
+    # negative: a decimated row's interval holds references computed after its own sample
+    assert np.allclose(delayed(v, -0.5)[:-1], v[:-1] + 0.5)
+    # row delay <-> control periods for rows every N periods: the mean computation instant
+    assert row_delay(1.0, 1.0) == 1.0 and period_delay(row_delay(1.5, 0.25), 0.25) == pytest.approx(1.5)
+    assert row_delay(0.0, 0.25) == pytest.approx(-0.375)
 
 
 def _rl_drive(d: float, n: int = 6000, seed: int = 0, R=1.2, L=3e-3, Ke=0.3, noise=0.01):

@@ -392,27 +392,45 @@ def _mean_speed(sig: DriveSignals) -> np.ndarray:
     return np.concatenate([0.5 * (w[1:] + w[:-1]), w[-1:]])
 
 
-def _reference_delay(rec, sig: DriveSignals, estimate) -> float:
-    """The voltage-reference delay [rows of the grid] the comparison uses: the sidecar's
-    ``timing.voltage_ref_delay`` if it gives one, else estimated from the recording
-    (:mod:`.timing`); recorded in ``sig.recording`` (in control periods) and the notes."""
+def _reference_delay(rec, sig: DriveSignals, estimate, applied: bool = False) -> float:
+    """The row delay [rows] at which the recorded voltages are compared (:mod:`.timing`).
+
+    References: the sidecar's ``timing.voltage_ref_delay`` [control periods] if it gives one,
+    else estimated from the recording. Applied voltages (period averages): their alignment
+    is estimated (the rig stamps the average over ``[t_k-1, t_k]`` at ``t_k``, other loggers at
+    the start). Control periods per row from ``timing.control_period`` (else one row = one
+    period, said in ``recording``). Recorded in ``sig.recording`` and the notes.
+    """
+    from .timing import row_delay
+
     timing = getattr(rec, "timing", None)
     period = getattr(timing, "control_period", None)
     rows_per_period = (period / sig.dt) if period else 1.0
-    given = getattr(timing, "voltage_ref_delay", None)
     sig.recording["control_period"] = float(period) if period else sig.dt
     sig.recording["control_period_source"] = "sidecar" if period else "assumed: the sample period"
+    if period and abs(sig.dt / period - round(sig.dt / period)) > 0.02:
+        sig.notes.append(f"the sample period {sig.dt:.4g} s is not a whole number of control periods "
+                         f"({period:.4g} s): the rows are treated as every {sig.dt / period:.2f} periods")
+    if applied:
+        est = estimate()
+        sig.recording.update(applied_voltage_delay_rows=round(est.delay, 4),
+                             applied_voltage_delay_sd=round(est.sd, 4),
+                             applied_voltage_delay_source="estimated")
+        sig.notes.append(f"applied voltages aligned with their intervals at a delay of {est.delay:+.2f} rows "
+                         f"(estimated; -1: averages stamped at the end of their interval, as the rig does)")
+        return est.delay
+    given = getattr(timing, "voltage_ref_delay", None)
     if given is not None:
         sig.recording.update(voltage_ref_delay=float(given), voltage_ref_delay_source="sidecar")
         sig.notes.append(f"voltage references applied {given:g} control period(s) after their sample "
                          f"(the sidecar's timing.voltage_ref_delay)")
-        return float(given) * rows_per_period
+        return row_delay(float(given), rows_per_period)
     est = estimate()
     sig.recording.update(est.as_json(rows_per_period), voltage_ref_delay_source="estimated")
-    d_p = est.delay / rows_per_period
+    d_p = sig.recording["voltage_ref_delay"]
     sig.notes.append(f"voltage-reference delay estimated from the recording: {d_p:.2f} +- "
-                     f"{est.sd / rows_per_period:.2f} control period(s) (0: applied at once); the "
-                     f"references are compared as applied then")
+                     f"{est.sd / rows_per_period:.2f} control period(s) (0: applied at once; "
+                     f"{est.delay:+.2f} rows); the references are compared as applied then")
     return est.delay
 
 
@@ -442,7 +460,11 @@ def _stator_voltages(rec, spec, sig: DriveSignals, t, n: int, notes: list, i_abc
         return vab[:, 0], vab[:, 1]
     if all(a is not None for a in apps):
         va = np.stack([_on_grid(c, r, t, notes) for c, r in zip(("va", "vb", "vc"), apps)], 1)
-        va = np.concatenate([va[1:], va[-1:]])
+        if estimate is not None:
+            al, be = clarke(va[:, 0], va[:, 1], va[:, 2])
+            va = delayed(va, _reference_delay(rec, sig, lambda: estimate(al + 1j * be), applied=True))
+        else:
+            va = np.concatenate([va[1:], va[-1:]])   # the rig's: stamped at the end of its period
         sig.v_source = "applied"
         return clarke(va[:, 0], va[:, 1], va[:, 2])
     return None
@@ -537,8 +559,10 @@ def prepare(rec, model: NominalModel) -> DriveSignals:
             sig.v = np.array([conv.applied_voltage(float(vr[k]), float(sig.i_a[k])) for k in range(n)])
             sig.v_source = "command"
         elif app is not None:
+            from .timing import dc_delay
             va = _on_grid("va", app, t, notes)
-            sig.v = np.concatenate([va[1:], va[-1:]])   # stamped at the end of its period
+            d = _reference_delay(rec, sig, lambda: dc_delay(sig.i_a, va, _mean_speed(sig)), applied=True)
+            sig.v = delayed(va, d)
             sig.v_source = "applied"
     elif kind == "induction":
         _prepare_im(rec, spec, sig, t, n, notes, where, ia)

@@ -1,15 +1,24 @@
 """The recording's voltage-reference delay, estimated from the recording itself (issue 11).
 
-A DSP drive samples the currents and the angle at the start of control period ``k`` and
+A DSP drive samples the currents and the angle at the start of control period ``j`` and
 applies the voltage reference computed from them later: one period of computation delay is
 usual, plus the PWM hold; the rig's own plants apply it at once. The contract's
-``voltage_ref_delay`` ``d`` is the time, in control periods, from a row's sample instant to
-the start of the application of that row's reference. With ``d = m + f`` (``m`` whole
-periods, ``0 <= f < 1``) the reference in force over ``[t_k, t_k+1]`` is row ``k - m - 1``'s
-for the first fraction ``f`` of the period and row ``k - m``'s for the rest, so the period's
-average is (:func:`delayed`)::
+``voltage_ref_delay`` ``d`` is the time, in control periods ``T_c``, from a row's sample
+instant to the start of the application of that row's reference. The comparison needs the
+voltage applied on average over each interval ``[t_k, t_k+1]`` of the recording's rows.
 
-    v(d)_k = (1 - f) v_ref[k - m] + f v_ref[k - m - 1]
+Rows every control period (``N = 1``): the reference in force over ``[t_k, t_k+1]`` is row
+``k - m - 1``'s for the first fraction ``f`` of the period and row ``k - m``'s for the rest
+(``d = m + f``), so the period's average is ``(1 - f) v_ref[k - m] + f v_ref[k - m - 1]``:
+the rows' linear interpolant at ``k - d``. Rows every ``N`` control periods (decimated
+logging: a drive controlling at 10-16 kHz logs at 2-5 kHz) carry one reference in ``N``; if
+the references vary smoothly between rows (a current loop well below the logging rate), the
+average over the row interval of the ``N`` references in force is the interpolant at the
+mean of their computation instants, ``k + (N - 1) / (2 N) - d / N``. Both are
+:func:`delayed` at the row delay ``delta = d / N - (N - 1) / (2 N)`` (``N = 1``: ``delta = d``),
+which can be negative (a decimated row's interval holds references computed after its own).
+Applied voltages logged as period averages have a convention of their own (the rig stamps
+the average over ``[t_k-1, t_k]`` at ``t_k``: ``delta = -1``), estimated the same way.
 
 A residual that this convention explains must never be named as physics, so the delay is
 fitted before any effect: for each ``d`` on a grid, the current change over each period is
@@ -35,8 +44,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: delays searched [control periods] (0 .. 2.5, a DSP drive's computation delay + PWM hold)
-GRID = np.round(np.arange(0.0, 2.5001, 0.05), 4)
+#: row delays searched [rows]: -1 .. 2.5 (a DSP drive's computation delay + PWM hold of up to
+#: 2.5 periods; negative for decimated rows and for applied voltages stamped at their end)
+GRID = np.round(np.arange(-1.0, 2.5001, 0.05), 4)
+
+
+def row_delay(d_periods: float, rows_per_period: float) -> float:
+    """Row delay ``delta`` [rows] of a reference delay ``d`` [control periods] for rows every
+    ``N = 1 / rows_per_period`` control periods (module docstring)."""
+    N = 1.0 / rows_per_period
+    return d_periods / N - (N - 1.0) / (2.0 * N)
+
+
+def period_delay(delta_rows: float, rows_per_period: float) -> float:
+    """Inverse of :func:`row_delay`: ``d = N delta + (N - 1) / 2`` [control periods]."""
+    N = 1.0 / rows_per_period
+    return N * delta_rows + (N - 1.0) / 2.0
 
 
 @dataclass
@@ -50,28 +73,24 @@ class DelayEstimate:
     method: str
 
     def as_json(self, rows_per_period: float = 1.0) -> dict:
-        return {"voltage_ref_delay": round(self.delay / rows_per_period, 4),
+        """In control periods (``rows_per_period``: rows per control period, <= 1)."""
+        return {"voltage_ref_delay": round(period_delay(self.delay, rows_per_period), 4),
                 "voltage_ref_delay_sd": round(self.sd / rows_per_period, 4),
+                "voltage_ref_delay_rows": round(self.delay, 4),
                 "voltage_ref_delay_method": self.method}
 
 
 def delayed(v: np.ndarray, d: float) -> np.ndarray:
-    """Per-period average of the reference in force over ``[t_k, t_k+1]`` for delay ``d``
-    [rows] (module docstring); the first rows, before any reference, repeat row 0."""
-    if d < 0:
-        raise ValueError(f"delay must be >= 0, got {d!r}")
-    m = int(math.floor(d + 1e-9))
-    f = d - m
-
-    def shift(x, s):
-        if s <= 0:
-            return x
-        return np.concatenate([np.repeat(x[:1], s, axis=0), x[:-s]], axis=0)
-
-    v0 = shift(v, m)
-    if f < 1e-9:
-        return v0
-    return (1.0 - f) * v0 + f * shift(v, m + 1)
+    """Average voltage in force over each row interval ``[t_k, t_k+1]`` for row delay ``d``
+    [rows, may be negative]: the rows' linear interpolant at ``k - d`` (module docstring),
+    held at the ends."""
+    n = len(v)
+    if n < 2:
+        return np.array(v, copy=True)
+    x = np.clip(np.arange(n) - d, 0.0, n - 1.0)
+    j = np.minimum(np.floor(x).astype(int), n - 2)
+    f = (x - j).reshape((-1,) + (1,) * (np.ndim(v) - 1))
+    return (1.0 - f) * v[j] + f * v[j + 1]
 
 
 def _lstsq_rss(X: np.ndarray, z: np.ndarray, w: np.ndarray) -> tuple[float, np.ndarray]:
@@ -123,7 +142,7 @@ def _result(grid, cost, resid, method) -> DelayEstimate:
     # half-width of the interval where the corrected cost is within 1/2 of its minimum
     inside = grid[rel <= 0.5]
     sd = max(0.5 * (inside.max() - inside.min()), 0.5 * (grid[1] - grid[0])) if len(inside) else float("nan")
-    return DelayEstimate(delay=max(d, 0.0), sd=float(sd), grid=np.asarray(grid), cost=rel, method=method)
+    return DelayEstimate(delay=float(d), sd=float(sd), grid=np.asarray(grid), cost=rel, method=method)
 
 
 def _highpass(x: np.ndarray, f_cut: float, dt: float) -> np.ndarray:
