@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .bench import _rig
+
 #: the recovered size of an effect -> (truth key, diagnosis key, how the diagnosis key is
 #: turned into the truth's quantity: "abs" as is, "minus_nominal" less the sidecar's value,
 #: "ratio_minus_one" over the sidecar's value less 1, "minus_one" less 1)
@@ -42,11 +44,6 @@ _MAGNITUDES = {
     "thermal_resistance": ("temperature_rise_K", "temperature_rise_K", "abs"),
     "deep_bar": ("share_R", "share_R", "abs"),
 }
-
-
-def _rig() -> list[str]:
-    from .bench import _rig as rig
-    return rig()
 
 
 def magnitude_error(effect: str, truth_eff: dict, found: dict, nominal: dict, machine: str) -> float | None:

@@ -591,10 +591,10 @@ def prepare(rec, model: NominalModel) -> DriveSignals:
             else:
                 sig.i_d = _current("id", idc, t, notes, spec, offset=False)
         the_mid = p * (0.5 * (theta + np.concatenate([theta[1:], theta[-1:] + omega[-1:] * dt])) + half)
-        from .timing import pmsm_delay
-        we = p * _mean_speed(sig)
         if sig.iq_only or not spec.electrical_known:
             return _mechanical_only(sig, spec, tl, where)
+        from .timing import pmsm_delay
+        we = p * _mean_speed(sig)
         v = _stator_voltages(rec, spec, sig, t, n, notes, sig.i_abc, overmodulation=False,
                              estimate=lambda vs: pmsm_delay(sig.i_d, sig.i_q, vs, the_mid, we, sig.i_abc))
         if v is not None:
